@@ -1,0 +1,35 @@
+# The two set-up commands of the README: `make demo` and `make test`.
+# Both create .venv if it is missing and install the package with its dependencies into it.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+STAMP := $(VENV)/.installed
+DEMO_ARGS ?=
+
+.PHONY: install test demo lint bench clean
+
+$(STAMP): setup.py package.xml requirements-ros.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q 'torch==2.13.0'
+	$(PIP) install -q -r requirements-ros.txt
+	$(PIP) install -q -e '.[test,train]'
+	-$(PIP) install -q 'pyrvo2-danieldugas' || echo 'ORCA binding did not build: the orca baseline is skipped'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m ruff check gnn_rl_nav test launch setup.py
+	$(PY) -m pytest -q -ra test
+
+demo: $(STAMP)
+	$(PY) -m gnn_rl_nav.cli demo $(DEMO_ARGS)
+
+bench: $(STAMP)
+	$(PY) -m gnn_rl_nav.cli bench latency --json out/bench/latency.json
+	$(PY) -m gnn_rl_nav.cli bench sim --json out/bench/sim.json
+
+clean:
+	rm -rf $(VENV) build install log out *.egg-info

@@ -1,0 +1,1 @@
+"""Shipped trained policies with their model cards."""

@@ -1,0 +1,1 @@
+"""gnn_rl_nav.sim."""

@@ -1,0 +1,62 @@
+"""ament_python package gnn_rl_nav: installs with pip or colcon."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'gnn_rl_nav'
+
+
+def _tree(src: str, dst_root: str) -> list:
+    """List (install_dir, [files]) pairs that mirror the folder ``src`` under ``dst_root``."""
+    pairs = []
+    for folder, _, files in os.walk(src):
+        paths = [os.path.join(folder, f) for f in sorted(files)]
+        if paths:
+            pairs.append((os.path.join(dst_root, folder), paths))
+    return pairs
+
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={PACKAGE: ['policies/*.pt', 'policies/*.md', 'policies/*.json']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+        ('share/' + PACKAGE + '/policies', glob(PACKAGE + '/policies/*')),
+    ]
+    + [(os.path.join('share', PACKAGE, d), f) for d, f in _tree('config', '')],
+    install_requires=[
+        'setuptools',
+        'numpy',
+        'torch==2.13.0',
+        'casadi',
+        'pyyaml',
+        'matplotlib',
+        'tqdm',
+        'mcap',
+        'mcap-ros2-support',
+        'rosbags',
+    ],
+    extras_require={
+        'test': ['pytest', 'ruff', 'colcon-common-extensions'],
+        'orca': ['pyrvo2-danieldugas'],
+        'train': ['tensorboard'],
+    },
+    zip_safe=True,
+    maintainer='gnn_rl_nav developers',
+    maintainer_email='dev@gnn-rl-nav.invalid',
+    description='Decentralized GNN + PPO + APF + Lagrangian navigation for Turtlebot3 fleets.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'navigator = gnn_rl_nav.ros.navigator_node:main',
+            'fake_robot = gnn_rl_nav.ros.fake_robot_node:main',
+            'gnn-rl-nav = gnn_rl_nav.cli:main',
+        ],
+    },
+)
