@@ -1,3 +1,3 @@
-"""Decentralized multi-robot navigation: GCN policy + APF + Lagrangian refinement (Bi et al. 2025)."""
+"""Decentralized multi-robot navigation: GCN policy, APF and Lagrangian refinement."""
 
 __version__ = '0.1.0'

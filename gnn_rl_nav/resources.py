@@ -1,4 +1,5 @@
-"""Find the package's shared files (config/, policies/) however it was installed.
+"""
+Find the package's shared files (config/, policies/) however it was installed.
 
 Lookup order, first hit wins:
 
@@ -39,7 +40,8 @@ def _share_dirs() -> list[Path]:
 
 
 def find_file(relative: str) -> Path:
-    """Return the first existing ``share/gnn_rl_nav/<relative>`` (see the module docstring).
+    """
+    Return the first existing ``share/gnn_rl_nav/<relative>`` (see the module docstring).
 
     :param relative: a path such as ``config/navigator.yaml`` or ``policies/gnn-rl-apf.pt``.
     :raises FileNotFoundError: naming every place that was searched.

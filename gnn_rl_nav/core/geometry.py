@@ -1,4 +1,5 @@
-"""Frames, polar paths and distances shared by the core, the simulator and the trainer.
+"""
+Frames, polar paths and distances shared by the core, the simulator and the trainer.
 
 Conventions (used everywhere in the package):
 
@@ -27,7 +28,8 @@ def wrap_angle(a: torch.Tensor) -> torch.Tensor:
 
 
 def world_to_robot(points: torch.Tensor, pose: torch.Tensor) -> torch.Tensor:
-    """Express world points in a robot's frame.
+    """
+    Express world points in a robot's frame.
 
     :param points: (..., M, 2) world positions [m].
     :param pose: (..., 3) robot pose (x [m], y [m], yaw [rad]).
@@ -56,7 +58,8 @@ def rotate_vectors(vec: torch.Tensor, angle: torch.Tensor) -> torch.Tensor:
 
 
 def polar_to_path(rho: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
-    """Chain relative polar steps into Cartesian path points (Section 3.1).
+    """
+    Chain relative polar steps into Cartesian path points (Section 3.1).
 
     :param rho: (..., n) step lengths [m].
     :param phi: (..., n) turns relative to the previous step's heading [rad].
@@ -78,7 +81,8 @@ def path_to_polar(path: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def path_segments(path: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Segments of a path that starts at the robot: origin->q1, q1->q2, ...
+    """
+    Segments of a path that starts at the robot: origin->q1, q1->q2, ...
 
     :param path: (..., n, 2) [m].
     :return: (start, end), each (..., n, 2) [m].
@@ -90,7 +94,8 @@ def path_segments(path: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 def point_segment_distance(
     points: torch.Tensor, seg_a: torch.Tensor, seg_b: torch.Tensor
 ) -> torch.Tensor:
-    """Euclidean distance from every point to every segment.
+    """
+    Euclidean distance from every point to every segment.
 
     :param points: (..., M, 2) [m].
     :param seg_a: (..., S, 2) segment starts [m].
@@ -106,7 +111,8 @@ def point_segment_distance(
 
 
 def path_clearance(path: torch.Tensor, points: torch.Tensor, mask: torch.Tensor | None = None):
-    """Smallest distance between a path (from the origin) and a set of obstacle points.
+    """
+    Smallest distance between a path (from the origin) and a set of obstacle points.
 
     :param path: (..., n, 2) robot-frame path [m].
     :param points: (..., M, 2) robot-frame obstacle points [m].

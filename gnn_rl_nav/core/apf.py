@@ -1,0 +1,72 @@
+"""
+Artificial potential field on the generated path (Section 4.3, Eq. 9-10).
+
+Each path point q is pushed away from every obstacle point O within ``R_safe`` by the repulsive
+force of Eq. 10,
+
+    f_rep(O) = k_rep (1/d - 1/R_safe) (1/d^2) dd/dq,   d = ||q - O||_2 <= R_safe,
+
+the gradient of the repulsive potential U_rep = 1/2 k_rep (1/d - 1/R_safe)^2 of Eq. 9 (with the
+sign that points away from O). The displacement of a point is the sum of the forces of all
+obstacles (``k_rep`` has units of m^3 so that the displacement is in metres). Neighbour robots
+are discs: their distance is measured to the disc (centre distance minus ``margin``). The
+displacement of each point is capped at ``max_shift`` so that a point that lands on an obstacle
+does not fly off to infinity.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def repulsion(
+    path: torch.Tensor,
+    obstacles: torch.Tensor,
+    mask: torch.Tensor,
+    k_rep: torch.Tensor,
+    r_safe: float,
+    margin: torch.Tensor | None = None,
+    min_distance: float = 0.02,
+) -> torch.Tensor:
+    """
+    Sum of the repulsive forces of Eq. 10 on every path point.
+
+    :param path: (B, n, 2) path points, robot frame [m].
+    :param obstacles: (B, M, 2) obstacle points, robot frame [m].
+    :param mask: (B, M) bool, True for real obstacle points.
+    :param k_rep: (B,) repulsion coefficients [m^3].
+    :param r_safe: R_safe [m]; obstacles farther away exert no force.
+    :param margin: optional (B, M) [m] subtracted from the distance (disc obstacles).
+    :param min_distance: [m] distances are clamped to at least this (the force is singular at 0).
+    :return: (B, n, 2) displacement [m].
+    """
+    diff = path[:, :, None, :] - obstacles[:, None, :, :]  # (B, n, M, 2) = q - O
+    centre = torch.linalg.vector_norm(diff, dim=-1)  # (B, n, M)
+    d = centre if margin is None else centre - margin[:, None, :]
+    d = d.clamp_min(min_distance)
+    active = mask[:, None, :] & (d <= r_safe)
+    # |f| = k (1/d - 1/R) / d^2 (Eq. 10); dd/dq = (q - O) / ||q - O||.
+    mag = torch.where(active, (1.0 / d - 1.0 / r_safe) / d.square(), torch.zeros_like(d))
+    unit = diff / centre.clamp_min(1e-9)[..., None]
+    return k_rep[:, None, None] * (mag[..., None] * unit).sum(dim=2)
+
+
+def apply_apf(
+    path: torch.Tensor,
+    obstacles: torch.Tensor,
+    mask: torch.Tensor,
+    k_rep: torch.Tensor,
+    r_safe: float,
+    margin: torch.Tensor | None = None,
+    max_shift: float = 0.3,
+) -> torch.Tensor:
+    """
+    Adjust the path by the APF: ``q + clip(sum f_rep, max_shift)``.
+
+    :param max_shift: [m] cap on the displacement of each point.
+    :return: (B, n, 2) adjusted path [m].
+    """
+    shift = repulsion(path, obstacles, mask, k_rep, r_safe, margin)
+    norm = torch.linalg.vector_norm(shift, dim=-1, keepdim=True)
+    shift = shift * (max_shift / norm.clamp_min(max_shift)).clamp(max=1.0)
+    return path + shift

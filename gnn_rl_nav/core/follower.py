@@ -1,0 +1,73 @@
+"""
+Path follower: a robot-frame path -> (v, w) within the Turtlebot3's limits.
+
+Pure pursuit on the path polyline (which starts at the robot): the target is the point at arc
+length ``lookahead`` along the path (its end if the path is shorter). The heading error
+``alpha`` to the target sets ``w = clip(k_heading * alpha, +-max_ang_vel)``; the speed is
+``max_lin_vel * max(cos alpha, 0)^2``, scaled down when the path is shorter than ``lookahead``
+(a short path is the policy's way to slow down) so the robot turns in place toward a target
+behind it. Batched over robots; never reverses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass(frozen=True)
+class FollowerSettings:
+    max_lin_vel: float = 0.22  # [m/s] burger; waffle pi 0.26
+    max_ang_vel: float = 2.84  # [rad/s] burger; waffle pi 1.82
+    lookahead: float = 0.3  # [m] arc length of the pursued point
+    k_heading: float = 3.0  # [1/s] heading gain
+
+    def __post_init__(self) -> None:
+        for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f'follower {name} must be > 0, got {value}')
+
+    @classmethod
+    def burger(cls) -> 'FollowerSettings':
+        return cls()
+
+    @classmethod
+    def waffle(cls) -> 'FollowerSettings':
+        return cls(max_lin_vel=0.26, max_ang_vel=1.82)
+
+
+def lookahead_point(path: torch.Tensor, lookahead: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """
+    Find the point at arc length ``lookahead`` along origin->q1->...->qn.
+
+    :param path: (B, n, 2) [m].
+    :return: target (B, 2) [m] and total path length (B,) [m].
+    """
+    pts = torch.cat((torch.zeros_like(path[:, :1]), path), dim=1)  # (B, n+1, 2)
+    seg = pts[:, 1:] - pts[:, :-1]
+    seg_len = torch.linalg.vector_norm(seg, dim=-1)  # (B, n)
+    cum = torch.cumsum(seg_len, dim=1)
+    total = cum[:, -1]
+    s = torch.minimum(torch.full_like(total, lookahead), total)
+    # First segment whose cumulative length reaches s.
+    idx = torch.searchsorted(cum.contiguous(), s[:, None]).clamp(max=path.shape[1] - 1)[:, 0]
+    start = pts.gather(1, idx[:, None, None].expand(-1, 1, 2))[:, 0]
+    before = torch.where(idx > 0, cum.gather(1, (idx - 1).clamp_min(0)[:, None])[:, 0],
+                         torch.zeros_like(s))
+    length = seg_len.gather(1, idx[:, None])[:, 0]
+    t = ((s - before) / length.clamp_min(1e-9)).clamp(0.0, 1.0)
+    direction = seg.gather(1, idx[:, None, None].expand(-1, 1, 2))[:, 0]
+    return start + t[:, None] * direction, total
+
+
+def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings()) -> torch.Tensor:
+    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+    target, total = lookahead_point(path, settings.lookahead)
+    alpha = torch.atan2(target[:, 1], target[:, 0])
+    alpha = torch.where(total > 1e-6, alpha, torch.zeros_like(alpha))
+    w = (settings.k_heading * alpha).clamp(-settings.max_ang_vel, settings.max_ang_vel)
+    speed_scale = (total / settings.lookahead).clamp(0.0, 1.0)
+    v = settings.max_lin_vel * torch.cos(alpha).clamp_min(0.0).square() * speed_scale
+    return torch.stack((v, w), dim=-1)

@@ -1,0 +1,84 @@
+"""APF (Eq. 9-10) against hand values, and the follower's limits."""
+
+import math
+
+import pytest
+import torch
+
+from gnn_rl_nav.core.apf import apply_apf, repulsion
+from gnn_rl_nav.core.follower import follow, FollowerSettings, lookahead_point
+
+
+def test_apf__force_points_away_with_the_magnitude_of_eq_10():
+    path = torch.tensor([[[1.0, 0.0]]])
+    obstacle = torch.tensor([[[1.0, -0.3]]])  # 0.3 m to the right of the point
+    k, r_safe, d = 0.002, 0.5, 0.3
+    f = repulsion(path, obstacle, torch.tensor([[True]]), torch.tensor([k]), r_safe)
+    expected = k * (1 / d - 1 / r_safe) / d**2  # Eq. 10
+    assert f[0, 0, 0].item() == pytest.approx(0.0, abs=1e-9)
+    assert f[0, 0, 1].item() == pytest.approx(expected, rel=1e-6)  # pushed to +y (away)
+
+
+def test_apf__no_force_beyond_r_safe_or_from_masked_points():
+    path = torch.tensor([[[1.0, 0.0]]])
+    obstacles = torch.tensor([[[1.0, 0.6], [1.0, 0.1]]])
+    f = repulsion(path, obstacles, torch.tensor([[True, False]]), torch.tensor([0.01]), 0.5)
+    assert torch.all(f == 0)
+
+
+def test_apf__disc_margin_measures_to_the_surface():
+    path = torch.tensor([[[0.0, 0.0]]])
+    nbr = torch.tensor([[[0.4, 0.0]]])
+    k, r_safe = 0.001, 0.5
+    f = repulsion(path, nbr, torch.tensor([[True]]), torch.tensor([k]), r_safe,
+                  margin=torch.tensor([[0.105]]))
+    d = 0.4 - 0.105
+    assert f[0, 0, 0].item() == pytest.approx(-k * (1 / d - 1 / r_safe) / d**2, rel=1e-6)
+
+
+def test_apf__forces_of_several_obstacles_add_and_the_shift_is_capped():
+    path = torch.tensor([[[1.0, 0.0]]])
+    obstacles = torch.tensor([[[1.0, -0.2], [1.0, 0.2]]])
+    f = repulsion(path, obstacles, torch.ones(1, 2, dtype=torch.bool), torch.tensor([0.01]),
+                  0.5)
+    assert torch.allclose(f, torch.zeros_like(f), atol=1e-9)  # symmetric: they cancel
+    moved = apply_apf(path, obstacles[:, :1], torch.ones(1, 1, dtype=torch.bool),
+                      torch.tensor([10.0]), 0.5, max_shift=0.3)
+    assert torch.linalg.vector_norm(moved - path).item() == pytest.approx(0.3, rel=1e-5)
+
+
+def test_follower__straight_path_full_speed_no_turn():
+    path = torch.tensor([[[0.25 * i, 0.0] for i in range(1, 6)]])
+    v, w = follow(path)[0].tolist()
+    assert v == pytest.approx(0.22) and w == pytest.approx(0.0, abs=1e-6)
+
+
+def test_follower__target_behind_turns_in_place_within_limits():
+    path = torch.tensor([[[-0.25 * i, 0.01] for i in range(1, 6)]])
+    s = FollowerSettings()
+    v, w = follow(path, s)[0].tolist()
+    assert v == pytest.approx(0.0, abs=1e-6)
+    assert w == pytest.approx(s.max_ang_vel)
+
+
+def test_follower__short_path_slows_down_and_empty_path_stops():
+    short = torch.tensor([[[0.03 * i, 0.0] for i in range(1, 6)]])
+    v, _ = follow(short)[0].tolist()
+    assert v == pytest.approx(0.22 * 0.15 / 0.3, rel=1e-5)
+    assert follow(torch.zeros(1, 5, 2))[0].tolist() == [0.0, 0.0]
+
+
+def test_follower__lookahead_point_interpolates_along_the_polyline():
+    path = torch.tensor([[[0.2, 0.0], [0.2, 0.2], [0.2, 0.4]]])
+    target, total = lookahead_point(path, 0.3)
+    assert total.item() == pytest.approx(0.6)
+    assert torch.allclose(target[0], torch.tensor([0.2, 0.1]), atol=1e-6)
+
+
+def test_follower__waffle_limits_and_bad_settings():
+    s = FollowerSettings.waffle()
+    path = torch.tensor([[[0.0, 0.3]]])
+    v, w = follow(path, s)[0].tolist()
+    assert abs(w) <= 1.82 + 1e-6 and w == pytest.approx(math.copysign(1.82, w))
+    with pytest.raises(ValueError, match='max_lin_vel'):
+        FollowerSettings(max_lin_vel=-1.0)
