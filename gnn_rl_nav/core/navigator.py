@@ -24,7 +24,6 @@ from gnn_rl_nav.core.apf import apply_apf
 from gnn_rl_nav.core.follower import follow, FollowerSettings
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
 from gnn_rl_nav.core.policy import GnnPolicy
-from gnn_rl_nav.core.refine import REFINE_FAILED, Refiner, RefineSettings
 
 METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
 K_REP_MODES = ('policy', 'scale', 'fixed')
@@ -99,7 +98,7 @@ class Navigator:
     def __init__(self, policy: GnnPolicy, settings: NavigatorSettings = NavigatorSettings()):
         self.policy = policy.eval()
         self.settings = settings
-        self._refiner: Refiner | None = None
+        self._refiner = None  # built on first use: casadi loads only for the refinement
         self._refiner_key = None
 
     @classmethod
@@ -116,7 +115,10 @@ class Navigator:
         self.settings = settings
 
     @property
-    def refiner(self) -> Refiner:
+    def refiner(self):
+        """The refinement backend for the current settings (rebuilt when they change)."""
+        from gnn_rl_nav.core.refine import Refiner, RefineSettings
+
         s = self.settings
         key = (s.refine_solver, s.d_safe, self.policy.config.path_points)
         if self._refiner is None or self._refiner_key != key:
@@ -172,7 +174,7 @@ class Navigator:
             if s.method == 'gnn-rl-apf-lagrangian':
                 result = self.refiner.solve(path, points, mask, margin)
                 path = result.path
-                failed = result.status == REFINE_FAILED
+                failed = ~result.feasible
                 status[failed & (status == OK)] = REFINE_FAILED_STOP
         cmd = follow(path, s.follower)
         stop = status == REFINE_FAILED_STOP

@@ -259,13 +259,12 @@ class GnnPolicy(nn.Module):
         logp = Normal(means, std).log_prob(raw).sum(-1)
         return raw, logp
 
-    def evaluate(
-        self, obs: ObservationBatch, raw: torch.Tensor
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def means(self, obs: ObservationBatch, raw: torch.Tensor) -> torch.Tensor:
         """
-        Log-probability (B,), entropy (B,) and value (B,) of given raw actions (for PPO).
+        Gaussian means (B, 2n+1) of every output, given the previous points of ``raw``.
 
-        All n iterations run at once: each point's input q_{i-1} is known from ``raw``.
+        All n iterations run at once (teacher forcing): each point's input q_{i-1} is known
+        from ``raw``. Used by PPO (log-probabilities) and behaviour cloning (regression).
         """
         n = self.config.path_points
         ctx = self._actor_context(obs)
@@ -273,8 +272,13 @@ class GnnPolicy(nn.Module):
         prev = self._prev_points(raw)  # (B, n, 2)
         h = nn.functional.leaky_relu(base + self.point_prev(prev) + self.point_index[None])
         point_means = self.point_out(h).reshape(-1, 2 * n)
-        means = torch.cat((point_means, self.k_head(ctx)), dim=-1)
-        dist = Normal(means, self.log_std.exp())
+        return torch.cat((point_means, self.k_head(ctx)), dim=-1)
+
+    def evaluate(
+        self, obs: ObservationBatch, raw: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Log-probability (B,), entropy (B,) and value (B,) of given raw actions (for PPO)."""
+        dist = Normal(self.means(obs, raw), self.log_std.exp())
         return dist.log_prob(raw).sum(-1), dist.entropy().sum(-1), self.value(obs)
 
     # -- files ------------------------------------------------------------------------------

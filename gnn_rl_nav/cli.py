@@ -1,0 +1,61 @@
+"""
+``gnn-rl-nav``: the project's command line.
+
+Subcommands (each module parses its own arguments, imported only when used):
+
+* ``train``      PPO training with the behaviour-cloning warm start (``gnn_rl_nav.train``);
+* ``eval``       the paper's protocols for one method (``gnn_rl_nav.eval.harness``);
+* ``reproduce``  Tables 2-5 and Figs. 6-8 into ``docs/results.md`` (``gnn_rl_nav.eval.report``);
+* ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput);
+* ``demo``       the headless fleet over real DDS (``gnn_rl_nav.ros.demo``);
+* ``record``     record a fleet run into a rosbag2 MCAP bag (``gnn_rl_nav.ros.record``).
+
+A user mistake (unknown scenario, missing file, bad value) prints one line and exits with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    'train': ('gnn_rl_nav.train.cli', 'train a policy (BC warm start + PPO)'),
+    'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
+    'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
+    'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim'),
+    'demo': ('gnn_rl_nav.ros.demo', 'headless fleet demo over real DDS'),
+    'record': ('gnn_rl_nav.ros.record', 'record a fleet run into an MCAP bag'),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(
+        prog='gnn-rl-nav',
+        description='Decentralized GNN + PPO + APF + Lagrangian navigation for Turtlebot3 fleets.',
+    )
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for name, (_, help_text) in COMMANDS.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+    if not argv or argv[0] in ('-h', '--help'):
+        parser.print_help()
+        return 0 if argv else 2
+    command, rest = argv[0], argv[1:]
+    if command not in COMMANDS:
+        parser.print_usage(sys.stderr)
+        print(f'gnn-rl-nav: unknown command {command!r}; choose from {", ".join(COMMANDS)}',
+              file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[command][0])
+    try:
+        return int(module.main(rest) or 0)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f'gnn-rl-nav {command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

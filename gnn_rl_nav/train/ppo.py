@@ -1,0 +1,493 @@
+"""
+Train the shared GCN policy: behaviour-cloning warm start, then PPO (Section 4.6).
+
+One file that reads top to bottom, in CleanRL's order (``ppo_continuous_action.py``): settings,
+seeding, environments, warm start, storage, rollout, GAE, flatten, epochs, logging, save.
+
+* Environments: groups of B worlds x N robots (a curriculum over robot counts), each world
+  drawn from the three training map types of Section 4.6 / Fig. 5 (open, random obstacles,
+  corridors) with random obstacle counts; finished worlds are replaced at once (auto-reset).
+  Every robot of every world is one row of the PPO batch (shared parameters).
+* The method in the loop: ``gnn-rl`` follows the policy's path as is; ``gnn-rl-apf`` pushes it
+  with the APF (Eq. 9-10) using the policy's ``k_rep`` before following it. The Lagrangian
+  refinement is only added at test time (``gnn-rl-apf-lagrangian``), as in the paper.
+* Reward: Eq. 5-8 (:func:`gnn_rl_nav.train.env.reward`) plus the named extra terms of
+  :class:`~gnn_rl_nav.train.env.RewardSettings`.
+* Warm start (documented in every model card): DAgger-style behaviour cloning from the scripted
+  expert of :mod:`gnn_rl_nav.train.expert`, which sees only the policy's observation; the
+  policy's Gaussian means are regressed onto the expert's raw actions.
+* Checkpoints every ``checkpoint_every`` iterations to ``<out>/checkpoint.pt`` (model,
+  optimiser, counters, RNG states); ``--resume`` continues from it, on any machine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+import json
+import math
+from pathlib import Path
+import random
+import subprocess
+import time
+
+import numpy as np
+import torch
+from torch import nn
+import yaml
+
+from gnn_rl_nav.core.navigator import Navigator, NavigatorSettings
+from gnn_rl_nav.core.observation import ObservationBatch
+from gnn_rl_nav.core.policy import GnnPolicy, PolicyConfig
+from gnn_rl_nav.sim.scenarios import make_scenario
+from gnn_rl_nav.train.env import FleetEnv, reward, RewardSettings
+from gnn_rl_nav.train.expert import Expert
+
+TRAIN_MAPS = ('train_open', 'train_obstacles', 'train_corridor')
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """Every knob of a training run (also the YAML schema of ``config/train/*.yaml``)."""
+
+    method: str = 'gnn-rl-apf'
+    """Pipeline in the loop: ``gnn-rl`` (path followed as is) or ``gnn-rl-apf`` (APF on)."""
+    seed: int = 1
+    """Seeds torch, numpy, random and the scenario generators."""
+    robots: tuple = (2, 4, 6, 8)
+    """Robot counts of the environment groups (one group each)."""
+    worlds: tuple = (24, 16, 10, 8)
+    """Worlds per group, aligned with ``robots``."""
+    curriculum_steps: int = 200_000
+    """Robot-steps during which only the groups with <= 4 robots run (curriculum)."""
+    map_weights: tuple = (0.3, 0.4, 0.3)
+    """Probabilities of the training maps ``train_open, train_obstacles, train_corridor``."""
+    bc_iterations: int = 30
+    """DAgger iterations of the warm start (0 disables it)."""
+    bc_rollout: int = 64
+    """Steps collected per DAgger iteration."""
+    bc_updates: int = 60
+    """Minibatches (drawn at random from the aggregated dataset) per DAgger iteration."""
+    bc_dataset: int = 400_000
+    """Largest DAgger dataset (oldest samples are dropped)."""
+    bc_beta_final: float = 0.1
+    """Probability that the expert acts, decayed linearly from 1 to this."""
+    bc_lr: float = 1e-3
+    """Adam learning rate of the warm start."""
+    total_steps: int = 2_000_000
+    """PPO robot-steps (rows of the PPO batch) after the warm start."""
+    rollout: int = 64
+    """Steps per PPO rollout."""
+    lr: float = 1e-4
+    """Adam learning rate of PPO (annealed linearly to 0)."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    epochs: int = 3
+    """PPO epochs per rollout."""
+    minibatch: int = 2048
+    """Rows per PPO minibatch."""
+    clip: float = 0.2
+    """PPO ratio clip."""
+    vf_coef: float = 0.5
+    """Value loss weight."""
+    ent_coef: float = 0.0
+    """Entropy bonus weight."""
+    max_grad_norm: float = 0.5
+    """Gradient clipping."""
+    target_kl: float = 0.05
+    """Stop the epochs of an update early beyond this approximate KL."""
+    log_std_start: float = -1.2
+    """Log std of the Gaussian when PPO starts (after the warm start)."""
+    critic_warmup: int = 3
+    """First PPO iterations that train the critic only."""
+    checkpoint_every: int = 5
+    """Iterations (BC or PPO) between checkpoints."""
+    threads: int = 2
+    """torch intra-op threads."""
+    reward: RewardSettings = field(default_factory=RewardSettings)
+    """Reward weights (Eq. 5-8 and the named extra terms)."""
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    """Network and action-space configuration."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ('gnn-rl', 'gnn-rl-apf'):
+            raise ValueError(f"method must be 'gnn-rl' or 'gnn-rl-apf', got {self.method!r}")
+        if len(self.robots) != len(self.worlds) or not self.robots:
+            raise ValueError('robots and worlds must be non-empty lists of the same length')
+        if len(self.map_weights) != len(TRAIN_MAPS) or abs(sum(self.map_weights) - 1) > 1e-6:
+            raise ValueError(f'map_weights must be {len(TRAIN_MAPS)} numbers summing to 1')
+        for name in ('total_steps', 'rollout', 'epochs', 'minibatch', 'checkpoint_every'):
+            if getattr(self, name) < 1:
+                raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
+
+    @classmethod
+    def from_yaml(cls, path: str | Path, **overrides) -> 'TrainSettings':
+        """Read a YAML file (unknown keys are refused) and apply CLI overrides."""
+        data = yaml.safe_load(Path(path).read_text()) or {}
+        data.update({k: v for k, v in overrides.items() if v is not None})
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f'{path}: unknown training settings {unknown}; known: '
+                             f'{sorted(known)}')
+        if 'reward' in data:
+            data['reward'] = RewardSettings(**data['reward'])
+        if 'policy' in data:
+            data['policy'] = PolicyConfig(**data['policy'])
+        for key in ('robots', 'worlds', 'map_weights'):
+            if key in data:
+                data[key] = tuple(data[key])
+        return cls(**data)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# -- environments ----------------------------------------------------------------------------
+def training_maker(robots: int, weights: tuple, seed: int):
+    """Scenario maker drawing one of the three training map types per reset."""
+    rng = random.Random(seed)
+
+    def make(worlds: int, s: int):
+        name = rng.choices(TRAIN_MAPS, weights=weights)[0]
+        return make_scenario(name, worlds, robots, s)
+
+    return make
+
+
+class Fleet:
+    """Several :class:`FleetEnv` groups (different robot counts) seen as one batch of rows."""
+
+    def __init__(self, st: TrainSettings):
+        self.groups = [
+            FleetEnv(training_maker(n, st.map_weights, st.seed * 100 + i), w,
+                     st.policy.obs, seed=st.seed * 100 + i)
+            for i, (n, w) in enumerate(zip(st.robots, st.worlds, strict=True))
+        ]
+        self.enabled = [True] * len(self.groups)
+
+    def curriculum(self, st: TrainSettings, robot_steps: int) -> None:
+        self.enabled = [n <= 4 or robot_steps >= st.curriculum_steps for n in st.robots]
+
+    @property
+    def active(self) -> list[FleetEnv]:
+        return [g for g, on in zip(self.groups, self.enabled, strict=True) if on]
+
+    def observe(self) -> ObservationBatch:
+        parts = [g.observe() for g in self.active]
+        return ObservationBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in
+                                  ('scan', 'goal', 'vel', 'nbr', 'nbr_mask')))
+
+    def step(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
+        out: dict[str, list] = {}
+        start = 0
+        for g in self.active:
+            info = g.step(cmd[start:start + g.rows])
+            start += g.rows
+            for k, v in info.items():
+                out.setdefault(k, []).append(v)
+        return {k: torch.cat(v) for k, v in out.items()}
+
+
+def _obs_to(obs: ObservationBatch, dtype=torch.float32) -> ObservationBatch:
+    return ObservationBatch(obs.scan.to(dtype), obs.goal.to(dtype), obs.vel.to(dtype),
+                            obs.nbr.to(dtype), obs.nbr_mask)
+
+
+def _git_commit() -> str:
+    try:
+        return subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], capture_output=True,
+                              text=True, timeout=5, cwd=Path(__file__).parent).stdout.strip()
+    except Exception:  # noqa: BLE001 - no git: no commit in the card
+        return 'unknown'
+
+
+# -- the run ---------------------------------------------------------------------------------
+def train(st: TrainSettings, out: str | Path, resume: bool = False,
+          progress: bool = True) -> Path:
+    """Run (or resume) a training run; returns the path of the exported policy."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / 'checkpoint.pt'
+
+    # seeding
+    torch.set_num_threads(st.threads)
+    random.seed(st.seed)
+    np.random.seed(st.seed)
+    torch.manual_seed(st.seed)
+    gen = torch.Generator().manual_seed(st.seed)
+
+    # model, optimiser, counters
+    policy = GnnPolicy(st.policy)
+    optim = torch.optim.Adam(policy.parameters(), lr=st.bc_lr, eps=1e-5)
+    state = {'phase': 'bc', 'bc_iter': 0, 'ppo_iter': 0, 'robot_steps': 0,
+             'wall_s': 0.0, 'history': []}
+    if resume and ckpt_path.exists():
+        ck = torch.load(str(ckpt_path), map_location='cpu', weights_only=False)
+        policy.load_state_dict(ck['policy'])
+        optim.load_state_dict(ck['optim'])
+        state = ck['state']
+        torch.set_rng_state(ck['torch_rng'])
+        gen.set_state(ck['gen_rng'])
+        print(f'resumed from {ckpt_path}: {state["phase"]} bc_iter={state["bc_iter"]} '
+              f'ppo_iter={state["ppo_iter"]} robot_steps={state["robot_steps"]}')
+    (out / 'settings.json').write_text(json.dumps(st.to_dict(), indent=2, default=str))
+
+    fleet = Fleet(st)
+    expert = Expert(st.policy)
+    navigator = Navigator(policy, NavigatorSettings(
+        method=st.method, k_rep_mode='policy'))
+    radius = navigator.settings.robot_radius
+    writer = _writer(out)
+    t_start = time.time() - state['wall_s']
+
+    def save(tag: str) -> None:
+        state['wall_s'] = time.time() - t_start
+        torch.save({'policy': policy.state_dict(), 'optim': optim.state_dict(), 'state': state,
+                    'torch_rng': torch.get_rng_state(), 'gen_rng': gen.get_state(),
+                    'settings': st.to_dict()}, str(ckpt_path) + '.tmp')
+        Path(str(ckpt_path) + '.tmp').replace(ckpt_path)
+        policy.save(out / 'policy.pt', meta=_meta(st, state, tag))
+
+    # warm start: DAgger from the scripted expert
+    data: dict[str, torch.Tensor] = {}
+    n_bc = st.bc_iterations
+    bar = _bar(n_bc, 'bc', progress, state['bc_iter'])
+    while state['phase'] == 'bc' and state['bc_iter'] < n_bc:
+        fleet.curriculum(st, state['robot_steps'])
+        beta = 1.0 - (1.0 - st.bc_beta_final) * state['bc_iter'] / max(1, n_bc - 1)
+        batch = {'scan': [], 'goal': [], 'vel': [], 'nbr': [], 'nbr_mask': [], 'label': []}
+        reached = collided = finished = 0
+        for _ in range(st.bc_rollout):
+            obs = fleet.observe()
+            with torch.no_grad():
+                label = expert(obs)
+                mine, _ = policy.act(obs, deterministic=True)
+            use_expert = torch.rand(obs.batch, generator=gen) < beta
+            raw = torch.where(use_expert[:, None], label, mine)
+            decision = navigator.act(obs, raw_action=raw)
+            info = fleet.step(decision.cmd)
+            keep = info['was_active']
+            for k in ('scan', 'goal', 'vel', 'nbr', 'nbr_mask'):
+                batch[k].append(getattr(obs, k)[keep])
+            batch['label'].append(label[keep])
+            reached += int(info['newly_reached'].sum())
+            collided += int(info['newly_collided'].sum())
+            finished += int(info['done'].sum())
+            state['robot_steps'] += int(keep.sum())
+        for k, v in batch.items():
+            v = torch.cat(v)
+            if k == 'scan':
+                v = v.to(torch.float16)
+            data[k] = torch.cat((data[k], v))[-st.bc_dataset:] if k in data else v
+        size = data['label'].shape[0]
+        losses = []
+        policy.train()
+        for _ in range(st.bc_updates):
+            idx = torch.randint(size, (st.minibatch,), generator=gen)
+            obs_mb = ObservationBatch(data['scan'][idx].float(), data['goal'][idx],
+                                      data['vel'][idx], data['nbr'][idx], data['nbr_mask'][idx])
+            target = data['label'][idx]
+            err = (policy.means(obs_mb, target) - target).square()
+            loss = err[:, :-1].mean() + 0.1 * err[:, -1].mean()
+            optim.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(policy.parameters(), st.max_grad_norm)
+            optim.step()
+            losses.append(loss.item())
+        policy.eval()
+        state['bc_iter'] += 1
+        it = state['bc_iter']
+        rate = reached / max(1, finished)
+        writer.add_scalar('losses/bc', float(np.mean(losses)), it)
+        writer.add_scalar('charts/bc_success_rate', rate, it)
+        writer.add_scalar('charts/bc_beta', beta, it)
+        state['history'].append({'phase': 'bc', 'iter': it, 'loss': float(np.mean(losses)),
+                                 'success': rate, 'collided': collided, 'finished': finished,
+                                 'beta': beta, 'robot_steps': state['robot_steps']})
+        bar.set_postfix(loss=f'{np.mean(losses):.3f}', success=f'{rate:.2f}', beta=f'{beta:.2f}')
+        bar.update(1)
+        if it % st.checkpoint_every == 0 or it == n_bc:
+            save('bc')
+    bar.close()
+    del data
+    if state['phase'] == 'bc':
+        state['phase'] = 'ppo'
+        with torch.no_grad():
+            policy.log_std.fill_(st.log_std_start)
+        optim = torch.optim.Adam(policy.parameters(), lr=st.lr, eps=1e-5)
+        save('bc')
+
+    # PPO
+    for group in optim.param_groups:
+        group['lr'] = st.lr
+    rows = sum(g.rows for g in fleet.groups)
+    iterations = max(1, math.ceil(st.total_steps / (rows * st.rollout)))
+    bar = _bar(iterations, 'ppo', progress, state['ppo_iter'])
+    ep_returns = torch.zeros(rows)
+    while state['ppo_iter'] < iterations:
+        fleet.curriculum(st, state['robot_steps'])
+        frac = 1.0 - state['ppo_iter'] / iterations
+        for group in optim.param_groups:
+            group['lr'] = st.lr * frac
+        t_iter = time.time()
+
+        # storage
+        store: dict[str, list] = {k: [] for k in ('scan', 'goal', 'vel', 'nbr', 'nbr_mask', 'raw',
+                                                  'logp', 'value', 'reward', 'done', 'valid')}
+        finished_returns, reached, collided, finished = [], 0, 0, 0
+
+        # rollout
+        for _ in range(st.rollout):
+            obs = fleet.observe()
+            r_rows = obs.batch
+            if ep_returns.shape[0] != r_rows:
+                ep_returns = torch.zeros(r_rows)
+            with torch.no_grad():
+                raw, logp = policy.act(obs, deterministic=False, generator=gen)
+                value = policy.value(obs)
+            decision = navigator.act(obs, raw_action=raw)
+            info = fleet.step(decision.cmd)
+            phi = policy.decode(raw)['phi']
+            r = reward(obs, decision, phi, info, st.reward, st.policy.obs, radius)
+            for k in ('scan', 'goal', 'vel', 'nbr', 'nbr_mask'):
+                store[k].append(getattr(obs, k))
+            store['raw'].append(raw)
+            store['logp'].append(logp)
+            store['value'].append(value)
+            store['reward'].append(r)
+            store['done'].append(info['done'].float())
+            store['valid'].append(info['was_active'])
+            ep_returns += r
+            done = info['done']
+            finished_returns += ep_returns[done].tolist()
+            ep_returns[done] = 0.0
+            reached += int(info['newly_reached'].sum())
+            collided += int(info['newly_collided'].sum())
+            finished += int(done.sum())
+            state['robot_steps'] += int(info['was_active'].sum())
+        with torch.no_grad():
+            next_value = policy.value(fleet.observe())
+
+        # GAE (rows can change between iterations, never within one)
+        rewards = torch.stack(store['reward'])
+        values = torch.stack(store['value'])
+        dones = torch.stack(store['done'])
+        adv = torch.zeros_like(rewards)
+        last = torch.zeros(rewards.shape[1])
+        for t in reversed(range(st.rollout)):
+            nxt = next_value if t == st.rollout - 1 else values[t + 1]
+            delta = rewards[t] + st.gamma * nxt * (1 - dones[t]) - values[t]
+            last = delta + st.gamma * st.gae_lambda * (1 - dones[t]) * last
+            adv[t] = last
+        returns = adv + values
+
+        # flatten
+        valid = torch.stack(store['valid']).reshape(-1)
+        b_obs = ObservationBatch(*(torch.cat(store[k])[valid] for k in
+                                   ('scan', 'goal', 'vel', 'nbr', 'nbr_mask')))
+        b_raw = torch.cat(store['raw'])[valid]
+        b_logp = torch.cat(store['logp'])[valid]
+        b_adv = adv.reshape(-1)[valid]
+        b_ret = returns.reshape(-1)[valid]
+        b_val = values.reshape(-1)[valid]
+        size = b_raw.shape[0]
+
+        # epochs
+        critic_only = state['ppo_iter'] < st.critic_warmup
+        clipfracs, kls, pg_losses, v_losses = [], [], [], []
+        policy.train()
+        for _ in range(st.epochs):
+            order = torch.randperm(size, generator=gen)
+            for start in range(0, size, st.minibatch):
+                idx = order[start:start + st.minibatch]
+                mb_obs = b_obs.index(idx)
+                new_logp, entropy, new_value = policy.evaluate(mb_obs, b_raw[idx])
+                log_ratio = new_logp - b_logp[idx]
+                ratio = log_ratio.exp()
+                with torch.no_grad():
+                    kls.append(((ratio - 1) - log_ratio).mean().item())
+                    clipfracs.append(((ratio - 1.0).abs() > st.clip).float().mean().item())
+                mb_adv = b_adv[idx]
+                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+                pg_loss = torch.max(-mb_adv * ratio,
+                                    -mb_adv * ratio.clamp(1 - st.clip, 1 + st.clip)).mean()
+                v_clipped = b_val[idx] + (new_value - b_val[idx]).clamp(-st.clip * 10,
+                                                                        st.clip * 10)
+                v_loss = 0.5 * torch.max((new_value - b_ret[idx]).square(),
+                                         (v_clipped - b_ret[idx]).square()).mean()
+                loss = st.vf_coef * v_loss
+                if not critic_only:
+                    loss = loss + pg_loss - st.ent_coef * entropy.mean()
+                optim.zero_grad()
+                loss.backward()
+                if critic_only:
+                    for name, p in policy.named_parameters():
+                        if not name.startswith('critic') and p.grad is not None:
+                            p.grad = None
+                nn.utils.clip_grad_norm_(policy.parameters(), st.max_grad_norm)
+                optim.step()
+                pg_losses.append(pg_loss.item())
+                v_losses.append(v_loss.item())
+            if not critic_only and np.mean(kls[-max(1, size // st.minibatch):]) > st.target_kl:
+                break
+        policy.eval()
+
+        # logging
+        state['ppo_iter'] += 1
+        it = state['ppo_iter']
+        sps = size / (time.time() - t_iter)
+        success = reached / max(1, finished)
+        mean_ret = float(np.mean(finished_returns)) if finished_returns else float('nan')
+        scalars = {'charts/episode_return': mean_ret, 'charts/success_rate': success,
+                   'charts/collision_rate': collided / max(1, finished), 'charts/SPS': sps,
+                   'charts/learning_rate': optim.param_groups[0]['lr'],
+                   'losses/policy': float(np.mean(pg_losses)),
+                   'losses/value': float(np.mean(v_losses)),
+                   'losses/approx_kl': float(np.mean(kls)),
+                   'losses/clipfrac': float(np.mean(clipfracs)),
+                   'charts/log_std': float(policy.log_std.detach().mean())}
+        for k, v in scalars.items():
+            writer.add_scalar(k, v, state['robot_steps'])
+        state['history'].append({'phase': 'ppo', 'iter': it, 'robot_steps': state['robot_steps'],
+                                 **{k.split('/')[1]: v for k, v in scalars.items()}})
+        bar.set_postfix(ret=f'{mean_ret:.1f}', success=f'{success:.2f}', sps=f'{sps:.0f}')
+        bar.update(1)
+
+        # save
+        if it % st.checkpoint_every == 0 or it == iterations:
+            save('ppo')
+    bar.close()
+    save('done')
+    writer.close()
+    return out / 'policy.pt'
+
+
+def _meta(st: TrainSettings, state: dict, tag: str) -> dict:
+    return {'method': st.method, 'seed': st.seed, 'phase': tag,
+            'robot_steps': state['robot_steps'], 'bc_iterations': state['bc_iter'],
+            'ppo_iterations': state['ppo_iter'],
+            'wall_clock_h': round(state['wall_s'] / 3600, 3), 'commit': _git_commit()}
+
+
+def _bar(total: int, desc: str, enabled: bool, initial: int):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, initial=initial, disable=not enabled, dynamic_ncols=True)
+
+
+class _NullWriter:
+    def add_scalar(self, *args, **kwargs) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _writer(out: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:  # tensorboard is an optional extra: log to history.json only
+        return _NullWriter()
+    return SummaryWriter(str(out / 'tb'))
