@@ -91,6 +91,8 @@ class TrainSettings:
     """PPO ratio clip."""
     vf_coef: float = 0.5
     """Value loss weight."""
+    reward_scale: float = 0.1
+    """PPO learns from reward * reward_scale (returns of O(10) for the critic)."""
     ent_coef: float = 0.0
     """Entropy bonus weight."""
     max_grad_norm: float = 0.5
@@ -351,6 +353,8 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
             info = fleet.step(decision.cmd)
             phi = policy.decode(raw)['phi']
             r = reward(obs, decision, phi, info, st.reward, st.policy.obs, radius)
+            ep_returns += r
+            r = r * st.reward_scale
             for k in ('scan', 'goal', 'vel', 'nbr', 'nbr_mask'):
                 store[k].append(getattr(obs, k))
             store['raw'].append(raw)
@@ -359,7 +363,6 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
             store['reward'].append(r)
             store['done'].append(info['done'].float())
             store['valid'].append(info['was_active'])
-            ep_returns += r
             done = info['done']
             finished_returns += ep_returns[done].tolist()
             ep_returns[done] = 0.0
@@ -413,10 +416,7 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
                 mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
                 pg_loss = torch.max(-mb_adv * ratio,
                                     -mb_adv * ratio.clamp(1 - st.clip, 1 + st.clip)).mean()
-                v_clipped = b_val[idx] + (new_value - b_val[idx]).clamp(-st.clip * 10,
-                                                                        st.clip * 10)
-                v_loss = 0.5 * torch.max((new_value - b_ret[idx]).square(),
-                                         (v_clipped - b_ret[idx]).square()).mean()
+                v_loss = 0.5 * (new_value - b_ret[idx]).square().mean()
                 loss = st.vf_coef * v_loss
                 if not critic_only:
                     loss = loss + pg_loss - st.ent_coef * entropy.mean()

@@ -1,0 +1,736 @@
+"""
+The paper's maps as batched scenarios, one YAML file each under ``config/scenarios/``.
+
+``make_scenario(name, batch, robots, seed, **overrides)`` reads ``config/scenarios/<name>.yaml``
+(every parameter is in the file; the loader refuses unknown and missing keys), applies the
+overrides (same keys; nested mappings merge), validates, and samples ``batch`` worlds with the
+scenario's own ``torch.Generator`` seeded with ``seed``: the result depends only on
+(name, batch, robots, seed, overrides), never on the global RNG.
+
+Generators (the YAML's ``generator`` key):
+
+* ``circle``: robots evenly on a circle, each goal the antipode of its start (Table 2);
+* ``random``: random starts and goals with spacing, optional random obstacles (Table 3 and the
+  ``train_open`` / ``train_obstacles`` training maps of Section 4.6);
+* ``crossing``: robots on the perimeter of a square inset from the walls, each goal the
+  start's reflection through the map centre (4 robots: corner to opposite corner, Fig. 8), with
+  random obstacles (Tables 4 and 5);
+* ``corridor``: box walls splitting the map into halves or four rooms joined by gaps, every
+  robot crossing to the other half (``train_corridor``);
+* ``single``: one robot, one obstacle halfway to the goal (node tests and bags).
+
+Sampling is vectorised over the batch; starts and goals are placed one robot at a time by
+rejection (a bounded number of candidate draws per robot), obstacles one slot at a time. It runs
+with one torch intra-op thread (set for the call, then restored): the tensors are small, and
+extra threads only add overhead, badly so on a busy 2-core machine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, is_dataclass
+import functools
+import math
+import types
+import typing
+from typing import Any, Callable
+
+import torch
+import yaml
+
+from gnn_rl_nav.resources import config_path
+from gnn_rl_nav.sim.world import box_signed_distance, Scenario
+
+SCENARIOS = (
+    'circle',
+    'random',
+    'sparse',
+    'dense',
+    'train_open',
+    'train_obstacles',
+    'train_corridor',
+    'single',
+)
+HEADINGS = ('random', 'goal')
+_CANDIDATES = 64  # candidate positions drawn per world and try (starts and goals)
+_OBSTACLE_CANDIDATES = 16  # per world and try, for an obstacle slot
+_TRIES = 32  # tries per robot (or obstacle slot) before giving up
+_PACKING = 0.9069  # densest packing of equal discs in the plane (hexagonal)
+
+
+# ---------------------------------------------------------------------------- settings
+def _require(cond: bool, what: str) -> None:
+    if not cond:
+        raise ValueError(what)
+
+
+def _check_range(where: str, lo: float, hi: float, minimum: float = 0.0) -> None:
+    _require(minimum <= lo <= hi, f'{where} must be a range [lo, hi] with {minimum} <= lo <= hi')
+
+
+def _check_map(where: str, size: tuple[float, float]) -> None:
+    _require(size[0] > 0 and size[1] > 0, f'{where}.map_size must be > 0 [m], got {size}')
+
+
+def _check_common(s: Any) -> None:
+    where = type(s).__name__
+    _check_map(where, s.map_size)
+    _require(s.robots >= 1, f'{where}.robots must be >= 1, got {s.robots}')
+    _require(s.max_steps >= 1, f'{where}.max_steps must be >= 1, got {s.max_steps}')
+
+
+@dataclass(frozen=True)
+class ObstacleSettings:
+    """Random obstacles: circles and axis-aligned boxes, placed one slot at a time."""
+
+    count: tuple[int, int]  # inclusive range of obstacles per world (uniform)
+    circle_fraction: float  # probability that an obstacle is a circle (else a box)
+    size: tuple[float, float]  # [m] range of a circle's diameter and of each box side
+    clearance: float  # [m] from every start and goal point to an obstacle's surface
+    gap: float  # [m] between the bounding circles of two obstacles
+    wall_clearance: float  # [m] between an obstacle and the walls
+
+    def __post_init__(self) -> None:
+        _check_range('obstacles.count', *self.count)
+        _require(0.0 <= self.circle_fraction <= 1.0, 'obstacles.circle_fraction must be in [0, 1]')
+        _check_range('obstacles.size', *self.size)
+        _require(self.size[0] > 0, 'obstacles.size must be > 0 [m]')
+        for name in ('clearance', 'gap', 'wall_clearance'):
+            _require(getattr(self, name) >= 0, f'obstacles.{name} must be >= 0 [m]')
+
+
+@dataclass(frozen=True)
+class CircleSettings:
+    """Robots evenly on a circle around the map centre, goals antipodal, facing the goal."""
+
+    map_size: tuple[float, float]  # [m] width, height
+    robots: int  # default robot count
+    radius: float  # [m] of the start circle
+    min_spacing: float  # [m] smallest allowed distance between neighbouring starts
+    random_rotation: bool  # rotate each world's formation by a random angle
+    max_steps: int  # episode length limit
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _require(
+            0 < self.radius < min(self.map_size) / 2,
+            f'circle radius must be in (0, {min(self.map_size) / 2}) [m], got {self.radius}',
+        )
+        _require(self.min_spacing >= 0, 'min_spacing must be >= 0 [m]')
+
+
+@dataclass(frozen=True)
+class RandomSettings:
+    """Random starts and goals (and optional random obstacles) on a rectangular map."""
+
+    map_size: tuple[float, float]  # [m] width, height (the smallest map)
+    map_size_max: tuple[float, float] | None  # [m] largest map; each world scales uniformly
+    robots: int  # default robot count
+    start_spacing: float  # [m] between any two starts
+    goal_spacing: float  # [m] between any two goals
+    wall_clearance: float  # [m] from starts and goals to the walls
+    min_start_goal: float  # [m] between a robot's start and its goal
+    heading: str  # 'random' or 'goal' (facing the goal)
+    obstacles: ObstacleSettings
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        if self.map_size_max is not None:
+            _require(
+                all(a <= b for a, b in zip(self.map_size, self.map_size_max, strict=True)),
+                'map_size_max must be >= map_size',
+            )
+        for name in ('start_spacing', 'goal_spacing', 'wall_clearance', 'min_start_goal'):
+            _require(getattr(self, name) >= 0, f'{name} must be >= 0 [m]')
+        _require(self.heading in HEADINGS, f'heading must be one of {HEADINGS}')
+
+
+@dataclass(frozen=True)
+class CrossingSettings:
+    """Robots on an inset square's perimeter crossing to the reflected point, random obstacles."""
+
+    map_size: tuple[float, float]  # [m]
+    robots: int  # default robot count (4: the corners)
+    inset: float  # [m] from the walls to the square of starts and goals
+    min_spacing: float  # [m] smallest allowed distance between two starts
+    obstacles: ObstacleSettings
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _require(
+            0 < self.inset < min(self.map_size) / 2,
+            f'inset must be in (0, {min(self.map_size) / 2}) [m], got {self.inset}',
+        )
+        _require(self.min_spacing >= 0, 'min_spacing must be >= 0 [m]')
+
+
+@dataclass(frozen=True)
+class CorridorSettings:
+    """A dividing box wall with gaps (optionally a cross wall: four rooms); robots cross it."""
+
+    map_size: tuple[float, float]  # [m] (the smallest map)
+    map_size_max: tuple[float, float] | None  # [m] largest map; each world scales uniformly
+    robots: int
+    wall_thickness: float  # [m]
+    wall_shift: float  # [m] largest offset of a wall from the map's centre line
+    gaps: tuple[int, int]  # range of gaps in the dividing wall without a cross wall
+    gap_width: tuple[float, float]  # [m]
+    gap_margin: float  # [m] from a gap to a wall end or junction
+    cross_wall_probability: float  # probability of a cross wall (four rooms, one gap per wall)
+    start_spacing: float  # [m]
+    goal_spacing: float  # [m]
+    wall_clearance: float  # [m] from starts and goals to any wall
+    heading: str  # 'random' or 'goal'
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _require(self.wall_thickness > 0, 'wall_thickness must be > 0 [m]')
+        _require(self.wall_shift >= 0, 'wall_shift must be >= 0 [m]')
+        _check_range('gaps', *self.gaps, minimum=1)
+        _check_range('gap_width', *self.gap_width)
+        _require(self.gap_margin >= 0, 'gap_margin must be >= 0 [m]')
+        _require(0 <= self.cross_wall_probability <= 1, 'cross_wall_probability must be in [0, 1]')
+        _require(self.heading in HEADINGS, f'heading must be one of {HEADINGS}')
+        if self.map_size_max is not None:
+            _require(
+                all(a <= b for a, b in zip(self.map_size, self.map_size_max, strict=True)),
+                'map_size_max must be >= map_size',
+            )
+
+
+@dataclass(frozen=True)
+class SingleSettings:
+    """One robot, one circle obstacle halfway between its start and goal."""
+
+    map_size: tuple[float, float]  # [m]
+    robots: int  # must be 1
+    start: tuple[float, float, float]  # x [m], y [m], yaw [rad]
+    goal: tuple[float, float]  # [m]
+    obstacle_radius: float  # [m]
+    obstacle_jitter: float  # [m] uniform offset of the obstacle across the start-goal line
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _require(self.robots == 1, f'single has exactly 1 robot, got robots={self.robots}')
+        _require(self.obstacle_radius > 0, 'obstacle_radius must be > 0 [m]')
+        _require(self.obstacle_jitter >= 0, 'obstacle_jitter must be >= 0 [m]')
+
+
+GENERATORS: dict[str, type] = {
+    'circle': CircleSettings,
+    'random': RandomSettings,
+    'crossing': CrossingSettings,
+    'corridor': CorridorSettings,
+    'single': SingleSettings,
+}
+
+
+def _convert(value: Any, tp: Any, where: str) -> Any:
+    """Check a YAML value against a field's type hint; lists become tuples."""
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(value, inner, where)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, (list, tuple)) or len(value) != len(args):
+            raise ValueError(f'{where} must be a list of {len(args)} values, got {value!r}')
+        return tuple(
+            _convert(v, a, f'{where}[{i}]')
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if is_dataclass(tp):
+        return _build(tp, value, where)
+    if tp is bool:
+        ok = isinstance(value, bool)
+    elif tp is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif tp is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        ok = ok and math.isfinite(value)
+        value = float(value) if ok else value
+    elif tp is str:
+        ok = isinstance(value, str)
+    else:  # pragma: no cover - a settings field of an unsupported type
+        raise TypeError(f'{where}: unsupported settings type {tp!r}')
+    if not ok:
+        raise ValueError(f'{where} must be {tp.__name__}, got {value!r}')
+    return value
+
+
+def _build(cls: type, mapping: Any, where: str) -> Any:
+    """Build a settings dataclass from a mapping; unknown and missing keys are refused."""
+    if not isinstance(mapping, dict):
+        raise ValueError(f'{where} must be a mapping, got {type(mapping).__name__}')
+    names = [f.name for f in fields(cls)]
+    unknown = sorted(set(mapping) - set(names))
+    if unknown:
+        raise ValueError(f'{where}: unknown key(s) {unknown}; valid keys: {names}')
+    missing = [n for n in names if n not in mapping]
+    if missing:
+        raise ValueError(f'{where}: missing key(s) {missing}')
+    hints = typing.get_type_hints(cls)
+    return cls(**{k: _convert(mapping[k], hints[k], f'{where}.{k}') for k in names})
+
+
+def _merge(base: dict, overrides: dict) -> dict:
+    out = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def _check_name(name: str) -> None:
+    if name not in SCENARIOS:
+        raise ValueError(f'unknown scenario {name!r}; choose one of: {", ".join(SCENARIOS)}')
+
+
+@functools.lru_cache(maxsize=None)
+def _read_yaml(name: str) -> dict:
+    path = config_path(f'scenarios/{name}.yaml')
+    with open(path, encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    if not isinstance(data, dict):
+        raise ValueError(f'{path}: expected a mapping')
+    return data
+
+
+def load_settings(name: str, **overrides: Any) -> tuple[str, Any]:
+    """
+    Return the (generator, settings) of a scenario: its YAML merged with ``overrides``.
+
+    :raises ValueError: unknown scenario, unknown or missing key, or an invalid value.
+    """
+    _check_name(name)
+    data = _merge(_read_yaml(name), overrides)
+    generator = data.pop('generator', None)
+    if generator not in GENERATORS:
+        raise ValueError(
+            f'scenarios/{name}.yaml: generator must be one of {sorted(GENERATORS)}, '
+            f'got {generator!r}'
+        )
+    return generator, _build(GENERATORS[generator], data, name)
+
+
+# ---------------------------------------------------------------------------- sampling
+def _uniform(gen: torch.Generator, shape: tuple[int, ...], lo: Any, hi: Any) -> torch.Tensor:
+    return lo + (hi - lo) * torch.rand(shape, generator=gen)
+
+
+def _map_sizes(gen: torch.Generator, batch: int, lo: tuple, hi: tuple | None) -> torch.Tensor:
+    """(B, 2) map sizes: ``lo``, or ``lo + u (hi - lo)`` with one u ~ U[0, 1] per world."""
+    low = torch.tensor(lo, dtype=torch.float32).expand(batch, 2)
+    if hi is None:
+        return low.clone()
+    high = torch.tensor(hi, dtype=torch.float32)
+    return low + torch.rand((batch, 1), generator=gen) * (high - low)
+
+
+def _place_points(
+    gen: torch.Generator,
+    n: int,
+    low: torch.Tensor,
+    high: torch.Tensor,
+    spacing: float,
+    valid: Callable[[int, torch.Tensor], torch.Tensor] | None,
+    what: str,
+) -> torch.Tensor:
+    """
+    Place n points per world by rejection, one at a time, pairwise ``>= spacing`` apart.
+
+    :param low: (B, 2) lower corner of the sampling box [m].
+    :param high: (B, 2) upper corner [m].
+    :param valid: optional ``valid(i, candidates (B, M, 2)) -> (B, M) bool`` extra test.
+    :raises ValueError: when some world cannot place a point after the bounded tries.
+    """
+    b = low.shape[0]
+    area = ((high - low).clamp_min(0.0).prod(-1) + math.pi * spacing**2 / 4).amin().item()
+    if n > 1 and n * math.pi * spacing**2 / 4 > _PACKING * area:
+        raise ValueError(f'{what}: {n} points {spacing} m apart cannot fit in the map; use fewer')
+    pts = low.new_zeros((b, n, 2))
+    for i in range(n):
+        placed = torch.zeros(b, dtype=torch.bool)
+        for _ in range(_TRIES):
+            cand = (
+                low[:, None]
+                + torch.rand((b, _CANDIDATES, 2), generator=gen) * (high - low)[:, None]
+            )
+            ok = torch.ones((b, _CANDIDATES), dtype=torch.bool)
+            if i > 0 and spacing > 0:
+                ok &= torch.cdist(cand, pts[:, :i]).amin(-1) >= spacing
+            if valid is not None:
+                ok &= valid(i, cand)
+            has = ok.any(-1) & ~placed
+            first = ok.to(torch.int8).argmax(-1)
+            chosen = cand[torch.arange(b), first]
+            pts[:, i] = torch.where(has[:, None], chosen, pts[:, i])
+            placed |= has
+            if bool(placed.all()):
+                break
+        else:
+            raise ValueError(
+                f'{what}: could not place point {i + 1} of {n} ({spacing} m apart) after '
+                f'{_TRIES * _CANDIDATES} candidates; the map is too small for {n} robots'
+            )
+    return pts
+
+
+def _compact(values: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Move the real rows first and drop columns that are padding in every world."""
+    order = torch.argsort((~mask).to(torch.int8), dim=1, stable=True)
+    width = int(mask.sum(1).max().item()) if mask.numel() else 0
+    order = order[:, :width]
+    values = values.gather(1, order[..., None].expand(-1, -1, values.shape[-1]))
+    return values, mask.gather(1, order)
+
+
+def _place_obstacles(
+    gen: torch.Generator,
+    s: ObstacleSettings,
+    map_size: torch.Tensor,
+    keep_clear: torch.Tensor,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """
+    Random circles and boxes clear of ``keep_clear`` (B, P, 2) points, apart from each other.
+
+    A slot that finds no valid position within the bounded tries is left empty.
+    :return: circles (B, C, 3), circle_mask (B, C), boxes (B, K, 4), box_mask (B, K).
+    """
+    b = map_size.shape[0]
+    slots = s.count[1]
+    counts = torch.randint(s.count[0], s.count[1] + 1, (b,), generator=gen)
+    is_circle = torch.rand((b, slots), generator=gen) < s.circle_fraction
+    diameter = _uniform(gen, (b, slots), *s.size)
+    sides = _uniform(gen, (b, slots, 2), *s.size)
+    half = torch.where(is_circle[..., None], diameter[..., None].expand(-1, -1, 2), sides) / 2
+    bound = torch.where(is_circle, half[..., 0], torch.linalg.vector_norm(half, dim=-1))
+    centre = map_size.new_zeros((b, slots, 2))
+    placed = torch.zeros((b, slots), dtype=torch.bool)
+    rows = torch.arange(b)
+    for j in range(slots):
+        want = counts > j
+        h, rb, circ = half[:, j], bound[:, j], is_circle[:, j]
+        low = s.wall_clearance + h
+        high = map_size - s.wall_clearance - h
+        done = ~want | (high <= low).any(-1)
+        for _ in range(_TRIES):
+            if bool(done.all()):
+                break
+            cand = (
+                low[:, None]
+                + torch.rand((b, _OBSTACLE_CANDIDATES, 2), generator=gen)
+                * (high - low).clamp_min(0.0)[:, None]
+            )
+            # Surface distance from every keep-clear point to the candidate obstacle.
+            rel = keep_clear[:, None, :, :] - cand[:, :, None, :]  # (B, M, P, 2)
+            q = rel.abs() - h[:, None, None, :]
+            box_d = torch.linalg.vector_norm(q.clamp_min(0), dim=-1) + q.amax(-1).clamp_max(0)
+            circ_d = torch.linalg.vector_norm(rel, dim=-1) - h[:, None, None, 0]
+            surf = torch.where(circ[:, None, None], circ_d, box_d)
+            ok = (surf >= s.clearance).all(-1)  # True when there is nothing to keep clear
+            if j > 0:
+                d = torch.cdist(cand, centre[:, :j]) - rb[:, None, None] - bound[:, None, :j]
+                ok &= ((d >= s.gap) | ~placed[:, None, :j]).all(-1)
+            has = ok.any(-1) & ~done
+            first = ok.to(torch.int8).argmax(-1)
+            centre[:, j] = torch.where(has[:, None], cand[rows, first], centre[:, j])
+            placed[:, j] |= has
+            done |= has
+    circles = torch.cat((centre, half[..., :1]), dim=-1)
+    boxes = torch.cat((centre - half, centre + half), dim=-1)
+    circles, circle_mask = _compact(circles, placed & is_circle)
+    boxes, box_mask = _compact(boxes, placed & ~is_circle)
+    return circles, circle_mask, boxes, box_mask
+
+
+def _headings(gen: torch.Generator, mode: str, start: torch.Tensor, goal: torch.Tensor):
+    if mode == 'goal':
+        d = goal - start
+        return torch.atan2(d[..., 1], d[..., 0])
+    return _uniform(gen, start.shape[:-1], -math.pi, math.pi)
+
+
+def _no_obstacles(b: int) -> dict[str, torch.Tensor]:
+    return {
+        'circles': torch.zeros((b, 0, 3)),
+        'circle_mask': torch.zeros((b, 0), dtype=torch.bool),
+        'boxes': torch.zeros((b, 0, 4)),
+        'box_mask': torch.zeros((b, 0), dtype=torch.bool),
+    }
+
+
+def _obstacle_dict(parts: tuple) -> dict[str, torch.Tensor]:
+    return dict(zip(('circles', 'circle_mask', 'boxes', 'box_mask'), parts, strict=True))
+
+
+def _gen_circle(name: str, s: CircleSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    if n > 1:
+        chord = 2 * s.radius * math.sin(math.pi / n)
+        if chord < s.min_spacing:
+            ratio = s.min_spacing / (2 * s.radius)
+            most = int(math.pi / math.asin(ratio) + 1e-9) if ratio < 1 else 1
+            raise ValueError(
+                f'{name}: {n} robots on a {s.radius} m circle are {chord:.2f} m apart, below '
+                f'min_spacing {s.min_spacing} m; use 1 to {most} robots'
+            )
+    offset = _uniform(gen, (b, 1), 0.0, 2 * math.pi) if s.random_rotation else torch.zeros(b, 1)
+    angle = offset + torch.arange(n, dtype=torch.float32) * (2 * math.pi / n)  # (B, N)
+    centre = torch.tensor(s.map_size, dtype=torch.float32) / 2
+    ring = torch.stack((torch.cos(angle), torch.sin(angle)), dim=-1) * s.radius
+    start, goal = centre + ring, centre - ring
+    yaw = angle + math.pi  # facing the centre, hence the goal
+    return Scenario(
+        name=name,
+        map_size=_map_sizes(gen, b, s.map_size, None),
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        max_steps=s.max_steps,
+        **_no_obstacles(b),
+    )
+
+
+def _gen_random(name: str, s: RandomSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    size = _map_sizes(gen, b, s.map_size, s.map_size_max)
+    low = torch.full((b, 2), s.wall_clearance)
+    high = size - s.wall_clearance
+    start = _place_points(gen, n, low, high, s.start_spacing, None, f'{name} starts')
+
+    def far_from_start(i: int, cand: torch.Tensor) -> torch.Tensor:
+        return torch.linalg.vector_norm(cand - start[:, i, None], dim=-1) >= s.min_start_goal
+
+    goal = _place_points(gen, n, low, high, s.goal_spacing, far_from_start, f'{name} goals')
+    if s.obstacles.count[1] > 0:
+        obstacles = _obstacle_dict(
+            _place_obstacles(gen, s.obstacles, size, torch.cat((start, goal), dim=1))
+        )
+    else:
+        obstacles = _no_obstacles(b)
+    yaw = _headings(gen, s.heading, start, goal)
+    return Scenario(
+        name=name,
+        map_size=size,
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        max_steps=s.max_steps,
+        **obstacles,
+    )
+
+
+def crossing_points(map_size: tuple[float, float], inset: float, n: int) -> torch.Tensor:
+    """
+    (n, 2) points evenly spaced along the perimeter of the inset square, from a corner.
+
+    4 points are the corners; 8 the corners and the side midpoints (on a square map).
+    """
+    x0, y0 = inset, inset
+    x1, y1 = map_size[0] - inset, map_size[1] - inset
+    w, h = x1 - x0, y1 - y0
+    perimeter = 2 * (w + h)
+    pts = []
+    for i in range(n):
+        s = i * perimeter / n
+        if s < w:
+            pts.append((x0 + s, y0))
+        elif s < w + h:
+            pts.append((x1, y0 + s - w))
+        elif s < 2 * w + h:
+            pts.append((x1 - (s - w - h), y1))
+        else:
+            pts.append((x0, y1 - (s - 2 * w - h)))
+    return torch.tensor(pts, dtype=torch.float32)
+
+
+def _gen_crossing(
+    name: str, s: CrossingSettings, b: int, n: int, gen: torch.Generator
+) -> Scenario:
+    start = crossing_points(s.map_size, s.inset, n)
+    goal = torch.tensor(s.map_size, dtype=torch.float32) - start  # reflection through the centre
+    if n > 1:
+        spacing = torch.pdist(start).min().item()
+        if spacing < s.min_spacing:
+            raise ValueError(
+                f'{name}: {n} robots on the {s.inset} m inset square are {spacing:.2f} m apart, '
+                f'below min_spacing {s.min_spacing} m; use fewer robots'
+            )
+    start, goal = start.expand(b, n, 2).clone(), goal.expand(b, n, 2).clone()
+    size = _map_sizes(gen, b, s.map_size, None)
+    obstacles = _obstacle_dict(
+        _place_obstacles(gen, s.obstacles, size, torch.cat((start, goal), dim=1))
+    )
+    yaw = _headings(gen, 'goal', start, goal)
+    return Scenario(
+        name=name,
+        map_size=size,
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        max_steps=s.max_steps,
+        **obstacles,
+    )
+
+
+def _wall_segments(lo: float, hi: float, gaps: list[tuple[float, float]]) -> list[tuple]:
+    """Solid pieces of the interval [lo, hi] around the (centre, width) gaps."""
+    pieces, at = [], lo
+    for centre, width in sorted(gaps):
+        pieces.append((at, centre - width / 2))
+        at = centre + width / 2
+    pieces.append((at, hi))
+    return [(a, c) for a, c in pieces if c - a > 1e-6]
+
+
+def _corridor_walls(s: CorridorSettings, width: float, height: float, u: list[float]) -> tuple:
+    """Box walls of one corridor world (dividing wall at x = x_w) from uniform numbers ``u``."""
+    t, m = s.wall_thickness, s.gap_margin
+    draw = iter(u)
+
+    def uni(lo: float, hi: float) -> float:
+        return lo + (hi - lo) * next(draw)
+
+    def gap_in(lo: float, hi: float) -> tuple[float, float]:
+        w = uni(*s.gap_width)
+        return uni(lo + m + w / 2, max(lo + m + w / 2, hi - m - w / 2)), w
+
+    x_w = width / 2 + uni(-s.wall_shift, s.wall_shift)
+    boxes = []
+    if next(draw) < s.cross_wall_probability:
+        y_c = height / 2 + uni(-s.wall_shift, s.wall_shift)
+        main_gaps = [gap_in(0.0, y_c - t / 2), gap_in(y_c + t / 2, height)]
+        for a, c in _wall_segments(0.0, x_w - t / 2, [gap_in(0.0, x_w - t / 2)]):
+            boxes.append((a, y_c - t / 2, c, y_c + t / 2))
+        for a, c in _wall_segments(x_w + t / 2, width, [gap_in(x_w + t / 2, width)]):
+            boxes.append((a, y_c - t / 2, c, y_c + t / 2))
+    else:
+        count = min(int(uni(s.gaps[0], s.gaps[1] + 1)), s.gaps[1])
+        section = height / count
+        main_gaps = [gap_in(i * section, (i + 1) * section) for i in range(count)]
+    for a, c in _wall_segments(0.0, height, main_gaps):
+        boxes.append((x_w - t / 2, a, x_w + t / 2, c))
+    return x_w, boxes
+
+
+def _gen_corridor(
+    name: str, s: CorridorSettings, b: int, n: int, gen: torch.Generator
+) -> Scenario:
+    size = _map_sizes(gen, b, s.map_size, s.map_size_max)
+    draws = torch.rand((b, 4 + 2 * max(s.gaps[1], 4)), generator=gen).tolist()
+    x_walls, box_lists = [], []
+    for (width, height), u in zip(size.tolist(), draws, strict=True):
+        x_w, boxes = _corridor_walls(s, width, height, u)
+        x_walls.append(x_w)
+        box_lists.append(boxes)
+    k = max(len(bl) for bl in box_lists)
+    boxes = torch.zeros((b, k, 4))
+    box_mask = torch.zeros((b, k), dtype=torch.bool)
+    for i, bl in enumerate(box_lists):
+        boxes[i, : len(bl)] = torch.tensor(bl, dtype=torch.float32).view(-1, 4)
+        box_mask[i, : len(bl)] = True
+    x_wall = torch.tensor(x_walls, dtype=torch.float32)[:, None]  # (B, 1)
+    left = torch.rand((b, n), generator=gen) < 0.5  # start side of each robot
+
+    def clear_of_walls(cand: torch.Tensor) -> torch.Tensor:
+        d = box_signed_distance(cand, boxes).masked_fill(~box_mask[:, None], math.inf)
+        return d.amin(-1) >= s.wall_clearance if k else torch.ones(cand.shape[:2], dtype=bool)
+
+    def start_ok(i: int, cand: torch.Tensor) -> torch.Tensor:
+        side = (cand[..., 0] < x_wall) == left[:, i, None]
+        return side & clear_of_walls(cand)
+
+    def goal_ok(i: int, cand: torch.Tensor) -> torch.Tensor:
+        side = (cand[..., 0] < x_wall) != left[:, i, None]
+        return side & clear_of_walls(cand)
+
+    low = torch.full((b, 2), s.wall_clearance)
+    high = size - s.wall_clearance
+    start = _place_points(gen, n, low, high, s.start_spacing, start_ok, f'{name} starts')
+    goal = _place_points(gen, n, low, high, s.goal_spacing, goal_ok, f'{name} goals')
+    # Turn half of the worlds by 90 degrees (swap x and y) so walls run both ways.
+    swap = (torch.rand(b, generator=gen) < 0.5)[:, None]
+    start = torch.where(swap[..., None], start.flip(-1), start)
+    goal = torch.where(swap[..., None], goal.flip(-1), goal)
+    size = torch.where(swap, size.flip(-1), size)
+    flipped = boxes[..., [1, 0, 3, 2]]
+    boxes = torch.where(swap[..., None], flipped, boxes)
+    yaw = _headings(gen, s.heading, start, goal)
+    return Scenario(
+        name=name,
+        map_size=size,
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        circles=torch.zeros((b, 0, 3)),
+        circle_mask=torch.zeros((b, 0), dtype=torch.bool),
+        boxes=boxes,
+        box_mask=box_mask,
+        max_steps=s.max_steps,
+    )
+
+
+def _gen_single(name: str, s: SingleSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    start = torch.tensor(s.start, dtype=torch.float32).expand(b, 1, 3).clone()
+    goal = torch.tensor(s.goal, dtype=torch.float32).expand(b, 1, 2).clone()
+    d = goal[:, 0] - start[:, 0, :2]
+    normal = torch.stack((-d[:, 1], d[:, 0]), -1) / torch.linalg.vector_norm(d, dim=-1)[:, None]
+    offset = _uniform(gen, (b, 1), -s.obstacle_jitter, s.obstacle_jitter)
+    centre = (start[:, 0, :2] + goal[:, 0]) / 2 + offset * normal
+    radius = torch.full((b, 1), s.obstacle_radius)
+    return Scenario(
+        name=name,
+        map_size=_map_sizes(gen, b, s.map_size, None),
+        start=start,
+        goal=goal,
+        circles=torch.cat((centre, radius), -1)[:, None],
+        circle_mask=torch.ones((b, 1), dtype=torch.bool),
+        boxes=torch.zeros((b, 0, 4)),
+        box_mask=torch.zeros((b, 0), dtype=torch.bool),
+        max_steps=s.max_steps,
+    )
+
+
+_SAMPLERS = {
+    'circle': _gen_circle,
+    'random': _gen_random,
+    'crossing': _gen_crossing,
+    'corridor': _gen_corridor,
+    'single': _gen_single,
+}
+
+
+def make_scenario(
+    name: str, batch: int, robots: int | None = None, seed: int = 0, **overrides: Any
+) -> Scenario:
+    """
+    Sample ``batch`` worlds of scenario ``name`` (see the module docstring).
+
+    :param name: one of :data:`SCENARIOS`.
+    :param batch: number of worlds B (>= 1).
+    :param robots: robots per world N; None takes the YAML's ``robots``.
+    :param seed: seed of the scenario's own generator.
+    :param overrides: YAML keys to replace (nested mappings such as ``obstacles`` merge).
+    :raises ValueError: unknown name, bad batch or robot count, invalid override, or a map too
+        small for the robots (starts and goals cannot be placed with the required spacing).
+    """
+    _check_name(name)
+    if not isinstance(batch, int) or isinstance(batch, bool) or batch < 1:
+        raise ValueError(f'batch must be an int >= 1, got {batch!r}')
+    if robots is not None:
+        if not isinstance(robots, int) or isinstance(robots, bool) or robots < 1:
+            raise ValueError(
+                f'robots must be a positive int (or None for the default), got {robots!r}'
+            )
+        overrides = {**overrides, 'robots': robots}
+    generator, settings = load_settings(name, **overrides)
+    gen = torch.Generator().manual_seed(seed)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small tensors: intra-op threads only add overhead here
+    try:
+        return _SAMPLERS[generator](name, settings, batch, settings.robots, gen)
+    finally:
+        torch.set_num_threads(threads)
