@@ -4,6 +4,7 @@
 Subcommands (each module parses its own arguments, imported only when used):
 
 * ``train``      PPO training with the behaviour-cloning warm start (``gnn_rl_nav.train``);
+* ``ship``       a run's policy into ``gnn_rl_nav/policies/`` with its model card;
 * ``eval``       the paper's protocols for one method (``gnn_rl_nav.eval.harness``);
 * ``reproduce``  Tables 2-5 and Figs. 6-8 into ``docs/results.md`` (``gnn_rl_nav.eval.report``);
 * ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput);
@@ -21,6 +22,7 @@ import sys
 
 COMMANDS = {
     'train': ('gnn_rl_nav.train.cli', 'train a policy (BC warm start + PPO)'),
+    'ship': ('gnn_rl_nav.train.ship', 'copy a trained policy into policies/ with its card'),
     'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
     'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
     'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim'),

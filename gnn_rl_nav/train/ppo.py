@@ -251,6 +251,7 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
                     'settings': st.to_dict()}, str(ckpt_path) + '.tmp')
         Path(str(ckpt_path) + '.tmp').replace(ckpt_path)
         policy.save(out / 'policy.pt', meta=_meta(st, state, tag))
+        (out / 'history.json').write_text(json.dumps(state['history'], indent=1))
 
     # warm start: DAgger from the scripted expert
     data: dict[str, torch.Tensor] = {}
@@ -394,7 +395,6 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
         b_logp = torch.cat(store['logp'])[valid]
         b_adv = adv.reshape(-1)[valid]
         b_ret = returns.reshape(-1)[valid]
-        b_val = values.reshape(-1)[valid]
         size = b_raw.shape[0]
 
         # epochs

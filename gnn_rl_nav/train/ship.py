@@ -1,0 +1,121 @@
+"""
+``gnn-rl-nav ship``: copy a run's policy into ``gnn_rl_nav/policies/`` with its model card.
+
+The card is written from what the run recorded (settings, counters, wall-clock time, commit,
+training history) plus the evaluation JSON files given with ``--eval`` (written by
+``gnn-rl-nav eval --json``); nothing in it is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import shutil
+
+from gnn_rl_nav.core.policy import GnnPolicy
+
+POLICY_DIR = Path(__file__).resolve().parent.parent / 'policies'
+
+
+def _eval_table(paths: list[Path]) -> list[str]:
+    rows = [json.loads(p.read_text()) for p in paths]
+    if not rows:
+        return ['(no evaluation attached)']
+    lines = ['| scenario | robots | method | episodes | seed | success % | collision % | '
+             'timeout % | avg length (m) | avg steps |',
+             '|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        lines.append(
+            f"| {r['scenario']} | {r['robots']} | {r['method']} | {r['episodes']} | "
+            f"{r['seed']} | {100 * r['success_rate']:.2f} | {100 * r['collision_rate']:.2f} | "
+            f"{100 * r['timeout_rate']:.2f} | {r['avg_trajectory_length_m']:.2f} | "
+            f"{r['avg_time_steps']:.0f} |")
+    return lines
+
+
+def write_card(run: Path, name: str, evals: list[Path], dest: Path) -> Path:
+    """Write ``<dest>/<name>.md`` for the policy of ``run``; returns its path."""
+    policy = GnnPolicy.load(run / 'policy.pt')
+    meta = policy.meta
+    settings = json.loads((run / 'settings.json').read_text())
+    history = []
+    hist_file = run / 'history.json'
+    if hist_file.exists():
+        history = json.loads(hist_file.read_text())
+    elif (run / 'checkpoint.pt').exists():
+        import torch
+
+        ckpt = torch.load(str(run / 'checkpoint.pt'), map_location='cpu', weights_only=False)
+        history = ckpt['state']['history']
+    reward = settings['reward']
+    last_bc = next((h for h in reversed(history) if h['phase'] == 'bc'), None)
+    last_ppo = next((h for h in reversed(history) if h['phase'] == 'ppo'), None)
+    command = (f'gnn-rl-nav train --config config/train/{name}.yaml --out {run} '
+               f'[--resume]   # then: gnn-rl-nav ship --run {run} --name {name}')
+    lines = [
+        f'# Model card: `{name}`',
+        '',
+        f'- **Method in the training loop:** `{meta.get("method")}`'
+        + (' (APF applied to the policy path, k_rep from the policy)'
+           if meta.get('method') == 'gnn-rl-apf' else ' (policy path followed as is)'),
+        f'- **Training command:** `{command}`',
+        f'- **Seed:** {meta.get("seed")}',
+        f'- **Robot-steps:** {meta.get("robot_steps"):,} (DAgger warm start + PPO)',
+        f'- **Iterations:** {meta.get("bc_iterations")} DAgger, {meta.get("ppo_iterations")} PPO',
+        f'- **Wall-clock:** {meta.get("wall_clock_h")} h on a 2-core CPU machine',
+        f'- **Commit of the trainer:** `{meta.get("commit")}`',
+        f'- **Observation spec:** {json.dumps(policy.config.to_dict()["obs"])}',
+        f'- **Path:** {policy.config.path_points} points, rho_max {policy.config.rho_max} m, '
+        f'k_rep_max {policy.config.k_rep_max} m^3',
+        '',
+        '## Training',
+        '',
+        '- Warm start: DAgger-style behaviour cloning from the scripted expert of '
+        '`gnn_rl_nav/train/expert.py` (it sees only the policy observation; the expert acts '
+        'with a probability decayed from 1 to '
+        f'{settings["bc_beta_final"]}, every visited state is labelled by it).',
+        '- Then PPO on the reward of Eq. 5-8 with the terms: '
+        f'r_c = {reward["collision"]} on collision and {reward["path_collision"]} for a path '
+        f'within R_s of a scan point (Eq. 6); r_g x {reward["goal_weight"]} (Eq. 7); '
+        f'w_s = {reward["smooth_weight"]} (Eq. 8); **added terms (not in the paper):** '
+        f'arrival bonus {reward["arrival_bonus"]}, step penalty {reward["step_penalty"]}; '
+        f'PPO sees reward x {settings["reward_scale"]}.',
+        f'- Maps: train_open / train_obstacles / train_corridor with weights '
+        f'{settings["map_weights"]}; robot-count groups {settings["robots"]} with '
+        f'{settings["worlds"]} worlds each (groups > 4 robots after '
+        f'{settings["curriculum_steps"]:,} robot-steps).',
+    ]
+    if last_bc:
+        lines.append(f'- Last DAgger iteration: loss {last_bc["loss"]:.4f}, success in the '
+                     f'rollouts {100 * last_bc["success"]:.1f}% (beta {last_bc["beta"]:.2f}).')
+    if last_ppo:
+        lines.append(f'- Last PPO iteration: success in the rollouts '
+                     f'{100 * last_ppo["success_rate"]:.1f}%, episode return '
+                     f'{last_ppo["episode_return"]:.1f}, {last_ppo["SPS"]:.0f} robot-steps/s.')
+    lines += ['', '## Evaluation', '', *_eval_table(evals), '',
+              'Each row: `gnn-rl-nav eval --scenario S --robots N --method M --episodes E '
+              '--seed K --policy <this file> --json OUT`.', '']
+    card = dest / f'{name}.md'
+    card.write_text('\n'.join(lines))
+    return card
+
+
+def main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog='gnn-rl-nav ship', description=__doc__)
+    p.add_argument('--run', type=Path, required=True, help='training run folder')
+    p.add_argument('--name', required=True, choices=('gnn-rl', 'gnn-rl-apf'))
+    p.add_argument('--eval', type=Path, nargs='*', default=[], help='eval JSON files')
+    p.add_argument('--dest', type=Path, default=POLICY_DIR)
+    a = p.parse_args(argv)
+    src = a.run / 'policy.pt'
+    if not src.is_file():
+        raise FileNotFoundError(f'{src} does not exist (train first)')
+    for e in a.eval:
+        if not e.is_file():
+            raise FileNotFoundError(f'evaluation file {e} does not exist')
+    a.dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(src, a.dest / f'{a.name}.pt')
+    card = write_card(a.run, a.name, a.eval, a.dest)
+    print(f'shipped {a.dest / (a.name + ".pt")} with {card}')
+    return 0
