@@ -205,6 +205,25 @@ def _git_commit() -> str:
         return 'unknown'
 
 
+def gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor,
+        next_value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:
+    """
+    Generalised advantage estimates (T, R) of a rollout.
+
+    ``dones[t]`` is 1 where the robot's episode ended at step t (no bootstrap through it).
+    Steps where a robot was not active are masked out of the loss by the caller; a done step
+    cuts the recursion, so they never leak into the advantages of valid steps.
+    """
+    adv = torch.zeros_like(rewards)
+    last = torch.zeros_like(rewards[0])
+    for t in reversed(range(rewards.shape[0])):
+        nxt = next_value if t == rewards.shape[0] - 1 else values[t + 1]
+        delta = rewards[t] + gamma * nxt * (1 - dones[t]) - values[t]
+        last = delta + gamma * lam * (1 - dones[t]) * last
+        adv[t] = last
+    return adv
+
+
 # -- the run ---------------------------------------------------------------------------------
 def train(st: TrainSettings, out: str | Path, resume: bool = False,
           progress: bool = True) -> Path:
@@ -375,16 +394,9 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
             next_value = policy.value(fleet.observe())
 
         # GAE (rows can change between iterations, never within one)
-        rewards = torch.stack(store['reward'])
         values = torch.stack(store['value'])
-        dones = torch.stack(store['done'])
-        adv = torch.zeros_like(rewards)
-        last = torch.zeros(rewards.shape[1])
-        for t in reversed(range(st.rollout)):
-            nxt = next_value if t == st.rollout - 1 else values[t + 1]
-            delta = rewards[t] + st.gamma * nxt * (1 - dones[t]) - values[t]
-            last = delta + st.gamma * st.gae_lambda * (1 - dones[t]) * last
-            adv[t] = last
+        adv = gae(torch.stack(store['reward']), values, torch.stack(store['done']), next_value,
+                  st.gamma, st.gae_lambda)
         returns = adv + values
 
         # flatten

@@ -1,0 +1,147 @@
+"""Trainer: GAE against hand values, reward terms against Eq. 5-8, the real CLI smoke run."""
+
+import json
+import math
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+import torch
+
+from gnn_rl_nav.core.navigator import Decision
+from gnn_rl_nav.core.observation import ObservationBatch, ObservationSpec
+from gnn_rl_nav.core.policy import GnnPolicy
+from gnn_rl_nav.train.env import reward, RewardSettings
+from gnn_rl_nav.train.expert import Expert, to_raw
+from gnn_rl_nav.train.ppo import gae, TrainSettings
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_gae__matches_hand_computed_values_with_a_done_in_the_middle():
+    gamma, lam = 0.9, 0.5
+    r = torch.tensor([[1.0], [2.0], [3.0]])
+    v = torch.tensor([[0.5], [1.0], [1.5]])
+    d = torch.tensor([[0.0], [1.0], [0.0]])
+    nv = torch.tensor([2.0])
+    adv = gae(r, v, d, nv, gamma, lam)
+    d2 = 3.0 + gamma * 2.0 - 1.5  # bootstrap from next_value
+    d1 = 2.0 - 1.0  # episode ended at t=1: no bootstrap
+    d0 = 1.0 + gamma * 1.0 - 0.5
+    a1 = d1
+    a0 = d0 + gamma * lam * a1
+    assert adv[:, 0].tolist() == pytest.approx([a0, a1, d2])
+
+
+def _case(path, goal, scan_value=3.5, collided=False, reached=False, active=True):
+    spec = ObservationSpec()
+    scan = torch.full((1, 3, 180), scan_value)
+    obs = ObservationBatch(scan, torch.tensor([goal]), torch.zeros(1, 2), torch.zeros(1, 6, 4),
+                           torch.zeros(1, 6, dtype=torch.bool))
+    p = torch.tensor([path])
+    dec = Decision(cmd=torch.zeros(1, 2), path=p, path_rl=p, k_rep=torch.zeros(1),
+                   status=torch.zeros(1, dtype=torch.int64), raw_action=torch.zeros(1, 11),
+                   compute_ms=0.0)
+    info = {'was_active': torch.tensor([active]), 'newly_collided': torch.tensor([collided]),
+            'newly_reached': torch.tensor([reached])}
+    return obs, dec, info, spec
+
+
+def test_reward__goal_term_is_eq_7_and_smoothness_is_eq_8():
+    path = [[0.2, 0.0], [0.4, 0.0]]
+    obs, dec, info, spec = _case(path, [1.0, 0.0])
+    phi = torch.tensor([[0.1, -0.2]])
+    st = RewardSettings(arrival_bonus=0.0)
+    r = reward(obs, dec, phi, info, st, spec, 0.105)
+    r_g = (1.0 - 0.8) / 1 + (1.0 - 0.6) / 2  # Eq. 7
+    r_s = -5e-4 * (0.1**2 + 0.2**2)  # Eq. 8
+    assert r.item() == pytest.approx(r_g + r_s, rel=1e-5)
+
+
+def test_reward__collision_and_path_through_scan_points_cost_30_each():
+    path = [[0.2, 0.0], [0.4, 0.0]]
+    st = RewardSettings(arrival_bonus=0.0, goal_weight=0.0, smooth_weight=0.0)
+    phi = torch.zeros(1, 2)
+    obs, dec, info, spec = _case(path, [1.0, 0.0], collided=True)
+    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == pytest.approx(-30.0)
+    # every beam at 0.3 m: the path (which reaches 0.4 m ahead) passes through the ring
+    obs, dec, info, spec = _case(path, [1.0, 0.0], scan_value=0.3)
+    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == pytest.approx(-30.0)
+    obs, dec, info, spec = _case(path, [1.0, 0.0], active=False, collided=True)
+    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == 0.0
+
+
+def test_reward__arrival_bonus_is_a_named_extra_term():
+    obs, dec, info, spec = _case([[0.1, 0.0]], [0.1, 0.0], reached=True)
+    st = RewardSettings(arrival_bonus=10.0, goal_weight=0.0)
+    assert reward(obs, dec, torch.zeros(1, 1), info, st, spec, 0.105).item() == 10.0
+
+
+def test_expert__raw_actions_decode_back_to_its_path():
+    policy = GnnPolicy()
+    cfg = policy.config
+    rho = torch.full((2, 5), 0.2)
+    phi = torch.tensor([[0.5, 0.1, 0.0, -0.1, 0.0], [-2.0, 0.0, 0.2, 0.0, 0.0]])
+    out = policy.decode(to_raw(rho, phi, torch.full((2,), 0.5), cfg))
+    assert torch.allclose(out['rho'], rho, atol=1e-5)
+    assert torch.allclose(out['phi'], phi, atol=1e-5)
+    assert torch.allclose(out['k_rep'], torch.full((2,), 0.5 * cfg.k_rep_max))
+
+
+def test_expert__heads_for_the_goal_in_the_open_and_around_a_wall():
+    policy = GnnPolicy()
+    expert = Expert(policy.config)
+    scan = torch.full((2, 3, 180), 3.5)
+    scan[1, :, 170:] = 0.5  # a wall ahead-right..ahead
+    scan[1, :, :10] = 0.5
+    obs = ObservationBatch(scan, torch.tensor([[3.0, 1.0], [3.0, 0.0]]), torch.zeros(2, 2),
+                           torch.zeros(2, 6, 4), torch.zeros(2, 6, dtype=torch.bool))
+    path = policy.decode(expert(obs))['path']
+    first = torch.atan2(path[:, 0, 1], path[:, 0, 0])
+    assert first[0].item() == pytest.approx(math.atan2(1.0, 3.0), abs=0.3)
+    assert abs(first[1].item()) > 0.3  # it does not drive straight into the wall
+
+
+def test_settings__unknown_yaml_keys_are_refused(tmp_path):
+    cfg = tmp_path / 'bad.yaml'
+    cfg.write_text('method: gnn-rl\nlearning_rate: 0.1\n')
+    with pytest.raises(ValueError, match='unknown training settings'):
+        TrainSettings.from_yaml(cfg)
+    for name in ('gnn-rl', 'gnn-rl-apf'):
+        assert TrainSettings.from_yaml(ROOT / 'config' / 'train' / f'{name}.yaml').method == name
+
+
+@pytest.mark.slow
+def test_train_cli__tiny_run_writes_a_policy_and_resumes_from_its_checkpoint(tmp_path):
+    cfg = tmp_path / 'tiny.yaml'
+    cfg.write_text(
+        'robots: [2, 3]\nworlds: [2, 1]\nbc_iterations: 2\nbc_rollout: 6\nbc_updates: 2\n'
+        'total_steps: 60\nrollout: 6\nminibatch: 32\nepochs: 1\ncheckpoint_every: 1\n'
+        'critic_warmup: 1\nthreads: 1\n')
+    out = tmp_path / 'run'
+    cmd = [sys.executable, '-m', 'gnn_rl_nav.cli', 'train', '--config', str(cfg), '--out',
+           str(out), '--no-progress']
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    policy = GnnPolicy.load(out / 'policy.pt', expect=ObservationSpec())
+    assert policy.meta['phase'] == 'done'
+    steps = policy.meta['robot_steps']
+    history = json.loads((out / 'history.json').read_text())
+    assert [h['phase'] for h in history].count('bc') == 2
+    # a longer budget continues from the checkpoint instead of starting over
+    done = subprocess.run(cmd + ['--resume', '--total-steps', '120'], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert 'resumed from' in done.stdout
+    resumed = GnnPolicy.load(out / 'policy.pt')
+    assert resumed.meta['robot_steps'] > steps
+    assert resumed.meta['bc_iterations'] == 2
+
+
+def test_train_cli__missing_config_is_a_one_line_error(tmp_path):
+    done = subprocess.run([sys.executable, '-m', 'gnn_rl_nav.cli', 'train', '--config',
+                           str(tmp_path / 'nope.yaml'), '--out', str(tmp_path / 'o')],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert 'nope.yaml does not exist' in done.stderr and 'Traceback' not in done.stderr
