@@ -1,0 +1,488 @@
+"""
+``gnn-rl-nav eval``: one method on one of the paper's protocols, all episodes batched.
+
+Every episode is one world of a :class:`~gnn_rl_nav.train.env.FleetEnv` (``auto_reset`` off);
+the worlds of a batch (all episodes, or chunks of ``--batch`` worlds) step together until every
+robot reached, collided or timed out (each scenario's ``max_steps`` bounds the episode). The
+episodes depend only on (scenario, robots, episodes, seed): they are sampled at once and then
+split into chunks, so ``--batch`` changes the speed, never the result.
+
+Methods: the three pipeline variants of :mod:`gnn_rl_nav.core.navigator` (``gnn-rl``,
+``gnn-rl-apf``, ``gnn-rl-apf-lagrangian``; a policy file from ``--policy`` or the shipped
+default) and the baselines ``orca`` and ``apf`` of :mod:`gnn_rl_nav.eval.baselines`.
+
+Decision time: every controller call decides for all active robots of a batch at once, so the
+per-robot time is the call's wall-clock time divided by the active robots of that call
+(``decision_ms_basis: batched-per-robot`` in the JSON: amortised over the batch, far below the
+latency of one robot alone, which ``gnn-rl-nav bench latency`` measures). One sample per call;
+p50 and p99 are over the calls.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+import hashlib
+import importlib.util
+import json
+import math
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+import torch
+
+from gnn_rl_nav.eval.baselines import BASELINES, make_baseline
+from gnn_rl_nav.eval.metrics import compute_metrics
+from gnn_rl_nav.sim.scenarios import make_scenario, SCENARIOS
+from gnn_rl_nav.sim.world import ACTIVE
+
+ALL_METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian', *BASELINES)
+PIPELINE_METHODS = ALL_METHODS[:3]
+REFINE_SOLVERS = ('ipopt', 'dual')
+DEFAULT_REFINE_SOLVER = 'dual'  # the CLI's default: fast enough for 50-episode rows
+
+
+class UsageError(ValueError):
+    """A user mistake on the command line (a ValueError: the CLI prints one line, exit 2)."""
+
+
+@dataclass
+class EpisodeTrace:
+    """One episode's map and trajectories, for the figures (see :mod:`gnn_rl_nav.eval.plot`)."""
+
+    scenario: str
+    method: str
+    robots: int
+    episode: int  # index within the evaluation
+    map_size: np.ndarray  # (2,) width, height [m]
+    circles: np.ndarray  # (C, 3) x, y, r [m] (real obstacles only)
+    boxes: np.ndarray  # (K, 4) xmin, ymin, xmax, ymax [m]
+    start: np.ndarray  # (N, 3) x, y [m], yaw [rad]
+    goal: np.ndarray  # (N, 2) [m]
+    positions: np.ndarray  # (T+1, N, 2) [m], the start first
+    status: np.ndarray  # (N,) final status codes
+    goal_tolerance: float  # [m]
+    robot_radius: float  # [m]
+
+
+class NavigatorController:
+    """A pipeline variant (:class:`~gnn_rl_nav.core.navigator.Navigator`) on a FleetEnv."""
+
+    decision_ms_basis = 'batched-per-robot'
+
+    def __init__(self, navigator) -> None:
+        self.navigator = navigator
+        self.name = navigator.settings.method
+        self.refine_failed = 0  # decisions with a failed refinement (robot stopped)
+        self.decisions = 0
+
+    def reset(self, env) -> None:
+        """Nothing to prepare: the pipeline is memoryless (the env keeps the frame stacks)."""
+
+    def act(self, env) -> tuple[torch.Tensor, float, int]:
+        """
+        Decide for every active robot.
+
+        :return: (B*N, 2) commands, the wall-clock time of ``Navigator.act`` [ms] and the
+            number of active robots it decided for.
+        """
+        from gnn_rl_nav.core.navigator import REFINE_FAILED_STOP
+
+        active = (env.world.status == ACTIVE).reshape(-1)
+        idx = active.nonzero().squeeze(-1)
+        cmd = torch.zeros((active.numel(), 2), dtype=env.world.dtype)
+        if idx.numel() == 0:
+            return cmd, 0.0, 0
+        obs = env.observe().index(idx)
+        t0 = time.perf_counter()
+        decision = self.navigator.act(obs)
+        elapsed = (time.perf_counter() - t0) * 1e3
+        cmd[idx] = decision.cmd.to(cmd.dtype)
+        self.refine_failed += int((decision.status == REFINE_FAILED_STOP).sum())
+        self.decisions += int(idx.numel())
+        return cmd, elapsed, int(idx.numel())
+
+
+# ---------------------------------------------------------------------------- validation
+def _check_count(name: str, value, minimum: int = 1) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise UsageError(f'{name} must be an integer >= {minimum}, got {value!r}')
+    return value
+
+
+def check_method(method: str) -> None:
+    """Refuse a method that is not one of :data:`ALL_METHODS` (UsageError)."""
+    if method not in ALL_METHODS:
+        raise UsageError(f'unknown method {method!r}; choose one of: {", ".join(ALL_METHODS)}')
+
+
+def check_scenario(scenario: str) -> None:
+    """Refuse a scenario that is not one of the named ones (UsageError)."""
+    if scenario not in SCENARIOS:
+        raise UsageError(
+            f'unknown scenario {scenario!r}; choose one of: {", ".join(SCENARIOS)}')
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, 'rb') as f:
+        for block in iter(lambda: f.read(1 << 20), b''):
+            h.update(block)
+    return h.hexdigest()
+
+
+def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
+    """
+    Find the policy file a method will use (None for the baselines).
+
+    :raises FileNotFoundError: no ``policy`` given and no shipped default yet.
+    :raises UsageError: a policy given for a baseline.
+    """
+    from gnn_rl_nav.core.navigator import default_policy_file
+    from gnn_rl_nav.resources import policy_path
+
+    if method in BASELINES:
+        if policy is not None:
+            raise UsageError(f'method {method!r} is a baseline and takes no --policy')
+        return None
+    if policy is not None:
+        path = Path(policy)
+        if not path.is_file():
+            raise FileNotFoundError(f'policy file {path} does not exist')
+        return path
+    name = default_policy_file(method)
+    try:
+        return policy_path(name)
+    except FileNotFoundError:
+        raise FileNotFoundError(
+            f'no shipped policy {name} for method {method!r} yet; pass one with --policy'
+        ) from None
+
+
+def load_navigator(method: str, path: Path, refine_solver: str):
+    """
+    Load a policy file and build the pipeline.
+
+    :raises UsageError: unreadable or mismatched file, or a policy trained for another
+        method (its ``meta['method']``: ``gnn-rl`` policies drive ``gnn-rl``, ``gnn-rl-apf``
+        policies the two APF variants).
+    """
+    from gnn_rl_nav.core.navigator import default_policy_file, Navigator, NavigatorSettings
+    from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
+
+    try:
+        policy = GnnPolicy.load(path)
+    except PolicyFileError as exc:
+        raise UsageError(str(exc)) from None
+    trained = getattr(policy, 'meta', {}).get('method')
+    expected = default_policy_file(method).removesuffix('.pt')
+    if trained is not None and trained != expected:
+        raise UsageError(
+            f'policy file {path} was trained for method {trained!r}, but method {method!r} '
+            f'needs a {expected!r} policy')
+    settings = NavigatorSettings(method=method, refine_solver=refine_solver)
+    return Navigator(policy, settings), policy
+
+
+# ---------------------------------------------------------------------------- running
+def _trace(world, start, positions, b: int, index: int, scenario: str, method: str):
+    steps = int(world.steps[b])
+    return EpisodeTrace(
+        scenario=scenario,
+        method=method,
+        robots=world.num_robots,
+        episode=index,
+        map_size=world.map_size[b].double().numpy(),
+        circles=world.circles[b][world.circle_mask[b]].double().numpy(),
+        boxes=world.boxes[b][world.box_mask[b]].double().numpy(),
+        start=start[b].double().numpy(),
+        goal=world.goal[b].double().numpy(),
+        positions=positions[: steps + 1, b].copy(),
+        status=world.status[b].numpy().copy(),
+        goal_tolerance=world.goal_tolerance,
+        robot_radius=world.robot.radius,
+    )
+
+
+def run_eval(
+    scenario: str,
+    robots: int,
+    method: str,
+    episodes: int,
+    seed: int,
+    policy: str | Path | None = None,
+    batch: int | None = None,
+    refine_solver: str = 'ipopt',
+    progress: bool = True,
+    record_trajectories: bool = False,
+    threads: int | None = 1,
+    max_steps: int | None = None,
+) -> dict:
+    """
+    Evaluate one method on one scenario.
+
+    :param scenario: one of :data:`gnn_rl_nav.sim.scenarios.SCENARIOS`.
+    :param robots: robots per world N.
+    :param method: one of :data:`ALL_METHODS`.
+    :param episodes: number of episodes (worlds), >= 1.
+    :param seed: scenario seed (the same seed gives the same episodes).
+    :param policy: policy file for the pipeline variants (None: the shipped default).
+    :param batch: worlds stepped together (None: all episodes at once).
+    :param refine_solver: ``ipopt`` or ``dual``, for ``gnn-rl-apf-lagrangian``.
+    :param progress: show a tqdm bar (robots finished out of episodes x N) on stderr.
+    :param record_trajectories: keep every episode's trajectories under ``'trajectories'``
+        (a list of :class:`EpisodeTrace`; left out of the JSON).
+    :param threads: torch intra-op threads while running (restored after; None: leave as is).
+    :param max_steps: episode length limit instead of the scenario's (quick runs only).
+    :return: the settings, the metrics of :func:`gnn_rl_nav.eval.metrics.compute_metrics`
+        and bookkeeping (``robot_steps``, ``wall_s``, ``decision_ms_basis``...).
+    :raises UsageError: unknown scenario or method, bad count, unusable policy, too many robots
+        for the map (ValueError from the scenario generator).
+    :raises FileNotFoundError: missing policy file.
+    """
+    from gnn_rl_nav.train.env import FleetEnv
+
+    check_scenario(scenario)
+    check_method(method)
+    _check_count('robots', robots)
+    _check_count('episodes', episodes)
+    if batch is not None:
+        _check_count('batch', batch)
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise UsageError(f'seed must be an integer >= 0, got {seed!r}')
+    if max_steps is not None:
+        _check_count('max_steps', max_steps)
+    if refine_solver not in REFINE_SOLVERS:
+        raise UsageError(
+            f'unknown refine solver {refine_solver!r}; choose one of: {", ".join(REFINE_SOLVERS)}')
+    lagrangian = method == 'gnn-rl-apf-lagrangian'
+    if lagrangian and importlib.util.find_spec('gnn_rl_nav.core.refine') is None:
+        raise UsageError('method gnn-rl-apf-lagrangian needs gnn_rl_nav.core.refine, which is '
+                         'not installed in this checkout')
+    policy_file = resolve_policy(method, policy)
+    spec = None
+    policy_meta: dict = {}
+    if method in BASELINES:
+        controller = make_baseline(method, seed)
+    else:
+        navigator, net = load_navigator(method, policy_file, refine_solver)
+        controller = NavigatorController(navigator)
+        spec = net.config.obs
+        policy_meta = dict(getattr(net, 'meta', {}) or {})
+    overrides = {} if max_steps is None else {'max_steps': max_steps}
+    all_worlds = make_scenario(scenario, episodes, robots, seed, **overrides)
+    chunk = batch or episodes
+
+    previous_threads = torch.get_num_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
+    from tqdm import tqdm
+
+    bar = tqdm(total=episodes * robots, desc=f'{method} {scenario} N={robots}', unit='robot',
+               disable=not progress, dynamic_ncols=True, file=sys.stderr, mininterval=0.5)
+    parts: dict[str, list[torch.Tensor]] = {k: [] for k in (
+        'status', 'path_length', 'steps_to_finish', 'start', 'goal')}
+    decision_ms: list[float] = []
+    traces: list[EpisodeTrace] = []
+    robot_steps = 0
+    t_start = time.perf_counter()
+    try:
+        with torch.inference_mode():
+            for first in range(0, episodes, chunk):
+                part = all_worlds.select(slice(first, min(first + chunk, episodes)))
+                env = FleetEnv(lambda worlds, _seed, sc=part: sc, part.batch, spec=spec,
+                               seed=seed, auto_reset=False)
+                world = env.world
+                start = world.pose.clone()
+                controller.reset(env)
+                positions = [world.pos.numpy().copy()] if record_trajectories else None
+                finished = 0
+                while not bool(world.done().all()):
+                    cmd, ms, active = controller.act(env)
+                    if active:
+                        decision_ms.append(ms / active)
+                        robot_steps += active
+                    env.step(cmd)
+                    if positions is not None:
+                        positions.append(world.pos.numpy().copy())
+                    now = int((world.status != ACTIVE).sum())
+                    bar.update(now - finished)
+                    finished = now
+                    bar.set_postfix(step=int(world.steps.max()), refresh=False)
+                for key in parts:
+                    value = start if key == 'start' else getattr(world, key)
+                    parts[key].append(value.clone())
+                if positions is not None:
+                    stacked = np.stack(positions)
+                    traces += [_trace(world, start, stacked, b, first + b, scenario, method)
+                               for b in range(world.batch)]
+    finally:
+        bar.close()
+        torch.set_num_threads(previous_threads)
+    wall = time.perf_counter() - t_start
+    cat = {k: torch.cat(v) for k, v in parts.items()}
+    metrics = compute_metrics(cat['status'], cat['path_length'], cat['steps_to_finish'],
+                              cat['start'], cat['goal'], decision_ms)
+    result = {
+        'scenario': scenario,
+        'robots': robots,
+        'method': method,
+        'episodes': episodes,
+        'seed': seed,
+        **metrics,
+        'decision_ms_basis': controller.decision_ms_basis,
+        'decision_samples': len(decision_ms),
+        'policy': str(policy_file) if policy_file is not None else None,
+        'policy_sha256': file_sha256(policy_file) if policy_file is not None else None,
+        'policy_meta': policy_meta,
+        'refine_solver': refine_solver if lagrangian else None,
+        'batch': chunk,
+        'threads': threads,
+        'max_steps': [int(v) for v in sorted(set(all_worlds.max_steps.tolist()))],
+        'dt_s': 0.1,
+        'robot_steps': robot_steps,
+        'wall_s': wall,
+    }
+    if isinstance(controller, NavigatorController):
+        result['refine_failed_share'] = (controller.refine_failed / controller.decisions
+                                         if lagrangian and controller.decisions else None)
+    if record_trajectories:
+        result['trajectories'] = traces
+    return result
+
+
+# ---------------------------------------------------------------------------- output
+def _pct(x) -> str:
+    return '-' if x is None or (isinstance(x, float) and math.isnan(x)) else f'{100 * x:.2f}'
+
+
+def _num(x, fmt: str) -> str:
+    return '-' if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
+
+
+TABLE_COLUMNS = (
+    'Method', 'Success Rate (%) (collision)', 'Average Trajectory Length (m)',
+    'Average Time Step', 'Average Time Cost (ms/decision)', 'Timeout (%)',
+    'Episode Success (%)', 'Extra Distance (%)', 'Decision p50 / p99 (ms)',
+)
+
+
+def table_row(r: dict) -> list[str]:
+    """One result as the cells of :data:`TABLE_COLUMNS`."""
+    return [
+        r['method'],
+        f'{_pct(r["success_rate"])} ({_pct(r["collision_rate"])})',
+        _num(r['avg_trajectory_length_m'], '.3f'),
+        _num(r['avg_time_steps'], '.1f'),
+        _num(r['decision_ms_mean'], '.3f'),
+        _pct(r['timeout_rate']),
+        _pct(r['episode_success_rate']),
+        _pct(r['extra_distance_ratio']),
+        f'{_num(r["decision_ms_p50"], ".3f")} / {_num(r["decision_ms_p99"], ".3f")}',
+    ]
+
+
+def format_table(results: list[dict]) -> str:
+    """Plain-text table in the paper's column order, then the other metrics."""
+    rows = [list(TABLE_COLUMNS)] + [table_row(r) for r in results]
+    widths = [max(len(row[i]) for row in rows) for i in range(len(TABLE_COLUMNS))]
+    lines = ['  '.join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
+             for row in rows]
+    lines.insert(1, '  '.join('-' * w for w in widths))
+    return '\n'.join(lines)
+
+
+def _jsonable(value):
+    if isinstance(value, float):
+        return None if math.isnan(value) or math.isinf(value) else value
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return _jsonable(value.item())
+    return value
+
+
+def to_json(result: dict) -> str:
+    """Serialise a result as JSON (trajectories left out, NaN written as null)."""
+    data = {k: v for k, v in result.items() if k != 'trajectories'}
+    return json.dumps(_jsonable(data), indent=2, allow_nan=False) + '\n'
+
+
+def save_json(result: dict, path: str | Path) -> Path:
+    """Write :func:`to_json` to ``path`` (parent folders created)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(to_json(result), encoding='utf-8')
+    return path
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are UsageError (one line from the CLI, exit 2)."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line parser of ``gnn-rl-nav eval``."""
+    p = _Parser(prog='gnn-rl-nav eval', description=__doc__.strip().splitlines()[0])
+    p.add_argument('--scenario', required=True, help=f'one of: {", ".join(SCENARIOS)}')
+    p.add_argument('--robots', type=int, default=None,
+                   help='robots per world (default: the scenario YAML)')
+    p.add_argument('--method', required=True, help=f'one of: {", ".join(ALL_METHODS)}')
+    p.add_argument('--episodes', type=int, default=50)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--policy', default=None, help='policy file (default: the shipped one)')
+    p.add_argument('--refine-solver', default=DEFAULT_REFINE_SOLVER,
+                   help=f'gnn-rl-apf-lagrangian refinement: ipopt | dual '
+                        f'(default {DEFAULT_REFINE_SOLVER})')
+    p.add_argument('--batch', type=int, default=None, help='worlds stepped together')
+    p.add_argument('--threads', type=int, default=1, help='torch threads (0: torch default)')
+    p.add_argument('--json', default=None, help='write the result here')
+    p.add_argument('--plot', default=None, help='draw episode --plot-episode here (PNG)')
+    p.add_argument('--plot-episode', type=int, default=0)
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``gnn-rl-nav eval`` (see :func:`build_parser`)."""
+    args = build_parser().parse_args(argv)
+    check_scenario(args.scenario)
+    check_method(args.method)
+    if args.threads < 0:
+        raise UsageError(f'threads must be >= 0, got {args.threads}')
+    robots = args.robots
+    if robots is None:
+        from gnn_rl_nav.sim.scenarios import load_settings
+
+        robots = load_settings(args.scenario)[1].robots
+    if args.plot is not None and not 0 <= args.plot_episode < max(args.episodes, 1):
+        raise UsageError(f'--plot-episode must be in [0, {args.episodes}), '
+                         f'got {args.plot_episode}')
+    result = run_eval(args.scenario, robots, args.method, args.episodes, args.seed,
+                      policy=args.policy, batch=args.batch, refine_solver=args.refine_solver,
+                      progress=not args.no_progress, record_trajectories=args.plot is not None,
+                      threads=args.threads or None)
+    print(f'scenario={args.scenario} robots={robots} episodes={args.episodes} '
+          f'seed={args.seed} policy={result["policy"]} refine_solver={result["refine_solver"]}'
+          f' ({result["robot_steps"]} robot-steps in {result["wall_s"]:.1f} s; decision time '
+          f'{result["decision_ms_basis"]})')
+    print(format_table([result]))
+    if args.json:
+        print(f'wrote {save_json(result, args.json)}')
+    if args.plot:
+        from gnn_rl_nav.eval.plot import plot_episode_file
+
+        trace = result['trajectories'][args.plot_episode]
+        print(f'wrote {plot_episode_file(trace, args.plot)}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
