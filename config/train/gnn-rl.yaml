@@ -11,7 +11,7 @@ bc_rollout: 64
 bc_updates: 60
 bc_beta_final: 0.1
 bc_lr: 0.001
-total_steps: 3000000        # PPO robot-steps after the warm start
+total_steps: 1500000        # PPO robot-steps after the warm start
 rollout: 64
 lr: 0.0001
 gamma: 0.99
