@@ -98,8 +98,7 @@ class Navigator:
     def __init__(self, policy: GnnPolicy, settings: NavigatorSettings = NavigatorSettings()):
         self.policy = policy.eval()
         self.settings = settings
-        self._refiner = None  # built on first use: casadi loads only for the refinement
-        self._refiner_key = None
+        self._refine_settings = None  # built on first use: casadi loads only when refining
 
     @classmethod
     def from_file(cls, policy_file: str | Path | None = None,
@@ -114,19 +113,15 @@ class Navigator:
         """Swap settings atomically (already validated by construction)."""
         self.settings = settings
 
-    @property
-    def refiner(self):
-        """The refinement backend for the current settings (rebuilt when they change)."""
-        from gnn_rl_nav.core.refine import Refiner, RefineSettings
+    def refine(self, path: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
+               margin: torch.Tensor):
+        """Refinement (Eq. 11-15) with the current ``d_safe`` and solver; never raises."""
+        from gnn_rl_nav.core.refine import refine, RefineSettings  # casadi only when needed
 
         s = self.settings
-        key = (s.refine_solver, s.d_safe, self.policy.config.path_points)
-        if self._refiner is None or self._refiner_key != key:
-            self._refiner = Refiner(
-                self.policy.config.path_points, RefineSettings(d_safe=s.d_safe),
-                backend=s.refine_solver)
-            self._refiner_key = key
-        return self._refiner
+        if self._refine_settings is None or self._refine_settings.d_safe != s.d_safe:
+            self._refine_settings = RefineSettings(d_safe=s.d_safe)
+        return refine(path, points, mask, margin, self._refine_settings, backend=s.refine_solver)
 
     def obstacles(self, obs: ObservationBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Scan points plus neighbour discs: points (B, M, 2), mask (B, M), margin (B, M) [m]."""
@@ -172,7 +167,7 @@ class Navigator:
             points, mask, margin = self.obstacles(obs)
             path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift)
             if s.method == 'gnn-rl-apf-lagrangian':
-                result = self.refiner.solve(path, points, mask, margin)
+                result = self.refine(path, points, mask, margin)
                 path = result.path
                 failed = ~result.feasible
                 status[failed & (status == OK)] = REFINE_FAILED_STOP
