@@ -1,11 +1,13 @@
 # Shipped policy gnn-rl: the path is followed as is, no APF in the loop (Section 4.6).
+# Stage 1 of 2 (stage 2: config/train/gnn-rl-stage2.yaml continues from this warm start).
 # Every key is a TrainSettings field (gnn_rl_nav/train/ppo.py documents each one).
 method: gnn-rl
 seed: 1
 robots: [2, 4, 6, 8]        # curriculum over robot counts: one group of worlds each
 worlds: [24, 16, 10, 8]
 curriculum_steps: 60000     # robot-steps with only the <= 4-robot groups
-map_weights: [0.3, 0.4, 0.3]  # train_open, train_obstacles, train_corridor
+maps: [train_open, train_obstacles, train_corridor]  # the three map types of Section 4.6
+map_weights: [0.3, 0.4, 0.3]
 bc_iterations: 30           # DAgger warm start from the scripted expert (train/expert.py)
 bc_rollout: 64
 bc_updates: 60

@@ -48,6 +48,7 @@ SCENARIOS = (
     'train_open',
     'train_obstacles',
     'train_corridor',
+    'train_swap',
     'single',
 )
 HEADINGS = ('random', 'goal')

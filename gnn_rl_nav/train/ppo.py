@@ -42,7 +42,6 @@ from gnn_rl_nav.sim.scenarios import make_scenario
 from gnn_rl_nav.train.env import FleetEnv, reward, RewardSettings
 from gnn_rl_nav.train.expert import Expert
 
-TRAIN_MAPS = ('train_open', 'train_obstacles', 'train_corridor')
 
 
 @dataclass(frozen=True)
@@ -59,8 +58,12 @@ class TrainSettings:
     """Worlds per group, aligned with ``robots``."""
     curriculum_steps: int = 200_000
     """Robot-steps during which only the groups with <= 4 robots run (curriculum)."""
-    map_weights: tuple = (0.3, 0.4, 0.3)
-    """Probabilities of the training maps ``train_open, train_obstacles, train_corridor``."""
+    maps: tuple = ('train_open', 'train_obstacles', 'train_corridor', 'train_swap')
+    """Training map types (scenario names): the three of Section 4.6 plus our crossing map."""
+    map_weights: tuple = (0.25, 0.3, 0.2, 0.25)
+    """Probabilities of the training maps, aligned with ``maps``."""
+    init_policy: str = ''
+    """Policy file whose weights start the run (e.g. an earlier warm start); '' = random init."""
     bc_iterations: int = 30
     """DAgger iterations of the warm start (0 disables it)."""
     bc_rollout: int = 64
@@ -69,8 +72,10 @@ class TrainSettings:
     """Minibatches (drawn at random from the aggregated dataset) per DAgger iteration."""
     bc_dataset: int = 400_000
     """Largest DAgger dataset (oldest samples are dropped)."""
+    bc_beta_start: float = 1.0
+    """Probability that the expert acts in the first DAgger iteration."""
     bc_beta_final: float = 0.1
-    """Probability that the expert acts, decayed linearly from 1 to this."""
+    """Probability that the expert acts in the last DAgger iteration (linear decay)."""
     bc_lr: float = 1e-3
     """Adam learning rate of the warm start."""
     total_steps: int = 2_000_000
@@ -117,8 +122,8 @@ class TrainSettings:
             raise ValueError(f"method must be 'gnn-rl' or 'gnn-rl-apf', got {self.method!r}")
         if len(self.robots) != len(self.worlds) or not self.robots:
             raise ValueError('robots and worlds must be non-empty lists of the same length')
-        if len(self.map_weights) != len(TRAIN_MAPS) or abs(sum(self.map_weights) - 1) > 1e-6:
-            raise ValueError(f'map_weights must be {len(TRAIN_MAPS)} numbers summing to 1')
+        if len(self.map_weights) != len(self.maps) or abs(sum(self.map_weights) - 1) > 1e-6:
+            raise ValueError(f'map_weights must be {len(self.maps)} numbers summing to 1')
         for name in ('total_steps', 'rollout', 'epochs', 'minibatch', 'checkpoint_every'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
@@ -137,7 +142,7 @@ class TrainSettings:
             data['reward'] = RewardSettings(**data['reward'])
         if 'policy' in data:
             data['policy'] = PolicyConfig(**data['policy'])
-        for key in ('robots', 'worlds', 'map_weights'):
+        for key in ('robots', 'worlds', 'maps', 'map_weights'):
             if key in data:
                 data[key] = tuple(data[key])
         return cls(**data)
@@ -147,12 +152,12 @@ class TrainSettings:
 
 
 # -- environments ----------------------------------------------------------------------------
-def training_maker(robots: int, weights: tuple, seed: int):
-    """Scenario maker drawing one of the three training map types per reset."""
+def training_maker(robots: int, maps: tuple, weights: tuple, seed: int):
+    """Scenario maker drawing one of the training map types per reset."""
     rng = random.Random(seed)
 
     def make(worlds: int, s: int):
-        name = rng.choices(TRAIN_MAPS, weights=weights)[0]
+        name = rng.choices(maps, weights=weights)[0]
         return make_scenario(name, worlds, robots, s)
 
     return make
@@ -163,7 +168,7 @@ class Fleet:
 
     def __init__(self, st: TrainSettings):
         self.groups = [
-            FleetEnv(training_maker(n, st.map_weights, st.seed * 100 + i), w,
+            FleetEnv(training_maker(n, st.maps, st.map_weights, st.seed * 100 + i), w,
                      st.policy.obs, seed=st.seed * 100 + i)
             for i, (n, w) in enumerate(zip(st.robots, st.worlds, strict=True))
         ]
@@ -241,6 +246,10 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
 
     # model, optimiser, counters
     policy = GnnPolicy(st.policy)
+    if st.init_policy:
+        start = GnnPolicy.load(st.init_policy, expect=st.policy.obs,
+                               path_points=st.policy.path_points)
+        policy.load_state_dict(start.state_dict())
     optim = torch.optim.Adam(policy.parameters(), lr=st.bc_lr, eps=1e-5)
     state = {'phase': 'bc', 'bc_iter': 0, 'ppo_iter': 0, 'robot_steps': 0,
              'wall_s': 0.0, 'history': []}
@@ -278,7 +287,8 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
     bar = _bar(n_bc, 'bc', progress, state['bc_iter'])
     while state['phase'] == 'bc' and state['bc_iter'] < n_bc:
         fleet.curriculum(st, state['robot_steps'])
-        beta = 1.0 - (1.0 - st.bc_beta_final) * state['bc_iter'] / max(1, n_bc - 1)
+        beta = st.bc_beta_start - (st.bc_beta_start - st.bc_beta_final) * (
+            state['bc_iter'] / max(1, n_bc - 1))
         batch = {'scan': [], 'goal': [], 'vel': [], 'nbr': [], 'nbr_mask': [], 'label': []}
         reached = collided = finished = 0
         for _ in range(st.bc_rollout):
