@@ -1,0 +1,281 @@
+"""
+Latency benchmark of the navigator node: scan in -> cmd_vel out, with a fleet around it.
+
+:func:`run` starts one navigator process (``python -m gnn_rl_nav.ros.navigator_node``) on an
+isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, a free ``ROS_DOMAIN_ID``, logs
+in a temp dir) and plays, from this process, a Turtlebot3 standing in a room (LDS-01 scans at
+5 Hz, best effort; odometry at 20 Hz), a latched goal it keeps driving toward, and ``neighbours``
+fake robots publishing on ``/fleet/states`` at 10 Hz within the communication radius.
+
+Latency of a scan = arrival here of the ``cmd_vel`` computed from it, minus the time the scan
+was published: each tick's status names the newest scan it used (``scan_stamp``) and the header
+stamp of the command it sent (``stamp``), so the first tick that used a scan identifies its
+command. This is scan-in -> cmd_vel-out over DDS, including any wait behind a tick already
+running. Tick compute times and overruns come from the status.
+
+``python -m gnn_rl_nav.ros.bench_latency --seconds 20 [--policy FILE] [--json OUT]`` prints the
+result as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import errno
+import fcntl
+import json
+import math
+import os
+from pathlib import Path
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from gnn_rl_nav.ros import conversions as conv
+
+TARGET_P99_MS = 20.0
+_LOCK_DIR = Path(tempfile.gettempdir()) / 'gnn_rl_nav_ros_domains'  # shared with the tests
+
+
+@contextlib.contextmanager
+def _free_domain():
+    """Hold a ROS domain id no cooperating process uses and whose discovery port is free."""
+    _LOCK_DIR.mkdir(exist_ok=True)
+    start = (os.getpid() * 7919 + time.monotonic_ns() // 1000) % 232
+    for i in range(232):
+        domain_id = 1 + (start + i) % 232
+        handle = open(_LOCK_DIR / f'{domain_id}.lock', 'w')
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+                sock.bind(('127.0.0.1', 7400 + 250 * domain_id + 10))
+        except OSError as exc:
+            handle.close()
+            if exc.errno not in (errno.EADDRINUSE, errno.EAGAIN, errno.EACCES):
+                raise
+            continue
+        try:
+            yield domain_id
+        finally:
+            handle.close()
+        return
+    raise RuntimeError('no free ROS domain id')
+
+
+def _room_ranges(angles: np.ndarray, box=(-1.0, -0.7, 3.0, 1.2)) -> np.ndarray:
+    """Ranges [m] from the origin to the inside of an axis-aligned box (xmin, ymin, xmax, ymax)."""
+    c, s = np.cos(angles), np.sin(angles)
+    with np.errstate(divide='ignore'):
+        tx = np.where(c > 0, box[2] / c, np.where(c < 0, box[0] / c, np.inf))
+        ty = np.where(s > 0, box[3] / s, np.where(s < 0, box[1] / s, np.inf))
+    return np.minimum(tx, ty)
+
+
+def _percentile(values: list, q: float) -> float | None:
+    return float(np.percentile(values, q)) if values else None
+
+
+def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None = None,
+        params: dict | None = None, warmup_s: float = 2.0, start_timeout_s: float = 90.0) -> dict:
+    """
+    Measure scan-in -> cmd_vel-out latency and tick overruns of one navigator process.
+
+    :param seconds: measuring time [s] after the warm-up.
+    :param neighbours: fake robots on ``/fleet/states`` (within the communication radius).
+    :param policy: policy file; None = the node's default (the shipped policy).
+    :param params: extra navigator parameters (e.g. ``{'refine_solver': 'dual'}``).
+    :param warmup_s: [s] of driving before the measurement starts.
+    :param start_timeout_s: [s] to wait for the node's first status.
+    :return: latency percentiles [ms], tick compute times [ms], overruns, counts, settings.
+    """
+    params = {'control_rate_hz': 10.0, **(params or {})}
+    if policy is not None:
+        params['policy'] = str(policy)
+    with _free_domain() as domain_id, tempfile.TemporaryDirectory(prefix='bench_') as tmp:
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=tmp,
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ.setdefault('ROS_LOG_DIR', tmp)
+        args = [sys.executable, '-m', 'gnn_rl_nav.ros.navigator_node', '--ros-args',
+                '-r', '__ns:=/bench']
+        for key, value in params.items():
+            text = str(value).lower() if isinstance(value, bool) else str(value)
+            args += ['-p', f'{key}:={text}']
+        err_path = Path(tmp) / 'navigator.stderr'
+        with open(err_path, 'w') as err:
+            proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                    stdin=subprocess.DEVNULL)
+        context = Context()
+        rclpy.init(args=[], context=context, domain_id=domain_id)
+        node = rclpy.create_node('bench_latency', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        lock = threading.Lock()
+        sent: dict[float, float] = {}  # scan stamp [s] -> publish time (monotonic) [s]
+        first_cmd: dict[float, float] = {}  # scan stamp -> stamp of the first command using it
+        cmd_arrival: dict[float, float] = {}  # command stamp -> arrival (monotonic) [s]
+        statuses: list[tuple[float, dict]] = []
+        measuring = threading.Event()
+
+        def on_status(msg):
+            now = time.monotonic()
+            status = conv.status_from_msg(msg)
+            with lock:
+                statuses.append((now, status))
+                scan = status.get('scan_stamp')
+                if 'cmd' in status and scan in sent and scan not in first_cmd:
+                    first_cmd[scan] = status['stamp']
+
+        def on_cmd(msg):
+            now = time.monotonic()
+            with lock:
+                cmd_arrival[round(conv.stamp_to_sec(msg.header.stamp), 9)] = now
+
+        node.create_subscription(String, '/bench/navigator/status', on_status, 50)
+        node.create_subscription(TwistStamped, '/bench/cmd_vel', on_cmd, 50)
+        scan_pub = node.create_publisher(LaserScan, '/bench/scan', qos_profile_sensor_data)
+        odom_pub = node.create_publisher(Odometry, '/bench/odom', 10)
+        fleet_pub = node.create_publisher(Odometry, '/fleet/states', 50)
+        goal_pub = node.create_publisher(PoseStamped, '/bench/goal_pose', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        angles = np.arange(360) * (2.0 * math.pi / 360)
+        ranges = _room_ranges(angles)
+        ranges = np.where(ranges <= 3.5, ranges, 0.0).astype(np.float32).tolist()
+        ring = [(1.0 + 2.0 * k / max(neighbours - 1, 1), 2.0 * math.pi * k / max(neighbours, 1))
+                for k in range(neighbours)]
+
+        def publish_scan():
+            msg = LaserScan()
+            msg.header.stamp = node.get_clock().now().to_msg()
+            msg.header.frame_id = 'base_scan'
+            msg.angle_min, msg.angle_max = 0.0, 2.0 * math.pi
+            msg.angle_increment = 2.0 * math.pi / 360
+            msg.range_min, msg.range_max = 0.12, 3.5
+            msg.scan_time = 0.2
+            msg.ranges = ranges
+            stamp = round(conv.stamp_to_sec(msg.header.stamp), 9)
+            with lock:
+                if measuring.is_set():
+                    sent[stamp] = time.monotonic()
+            scan_pub.publish(msg)
+
+        def publish_odom():
+            msg = Odometry()
+            msg.header.stamp = node.get_clock().now().to_msg()
+            msg.header.frame_id = 'odom'
+            msg.child_frame_id = 'base_footprint'
+            msg.pose.pose.orientation.w = 1.0
+            odom_pub.publish(msg)
+
+        def publish_fleet():
+            stamp = node.get_clock().now().to_msg()
+            for k, (r, a) in enumerate(ring):
+                fleet_pub.publish(conv.fleet_state_to_msg(
+                    f'fake_{k}', stamp, (r * math.cos(a), r * math.sin(a), a + math.pi),
+                    (0.1 * math.cos(a + math.pi), 0.1 * math.sin(a + math.pi)), 0.0, 'map'))
+
+        goal = PoseStamped()
+        goal.header.frame_id = 'map'
+        goal.pose.position.x = 2.5
+        goal.pose.orientation.w = 1.0
+        goal_pub.publish(goal)
+        node.create_timer(0.2, publish_scan)
+        node.create_timer(0.05, publish_odom)
+        node.create_timer(0.1, publish_fleet)
+        stop = threading.Event()
+
+        def spin():
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.02)
+
+        spinner = threading.Thread(target=spin, daemon=True)
+        spinner.start()
+        try:
+            deadline = time.monotonic() + start_timeout_s
+            while not statuses:
+                if proc.poll() is not None or time.monotonic() > deadline:
+                    raise RuntimeError('navigator did not start: ' + err_path.read_text()[-2000:])
+                time.sleep(0.05)
+            time.sleep(warmup_s)
+            with lock:
+                before = statuses[-1][1]
+            measuring.set()
+            t0 = time.monotonic()
+            time.sleep(seconds)
+            measuring.clear()
+            time.sleep(0.3)  # the last scans' answers
+            with lock:
+                after = statuses[-1][1]
+                window = [s for t, s in statuses if t >= t0]
+                latencies = [(cmd_arrival[first_cmd[k]] - sent[k]) * 1e3 for k in sent
+                             if first_cmd.get(k) in cmd_arrival]
+                lost = len(sent) - len(latencies)
+        finally:
+            stop.set()
+            spinner.join(timeout=5.0)
+            proc.send_signal(2)  # SIGINT
+            try:
+                proc.wait(timeout=15.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            node.destroy_node()
+            executor.shutdown()
+            rclpy.try_shutdown(context=context)
+    tick_ms = [s['tick_ms'] for s in window if s.get('tick_ms') is not None]
+    core_ms = [s['core_ms'] for s in window if s.get('core_ms') is not None]
+    states = sorted({s['state'] for s in window})
+    result = {
+        'seconds': seconds, 'scans': len(latencies) + lost, 'answered': len(latencies),
+        'unanswered': lost,
+        'latency_p50_ms': _percentile(latencies, 50), 'latency_p99_ms': _percentile(latencies, 99),
+        'latency_max_ms': max(latencies) if latencies else None,
+        'tick_ms_p50': _percentile(tick_ms, 50), 'tick_ms_p99': _percentile(tick_ms, 99),
+        'tick_ms_max': max(tick_ms) if tick_ms else None,
+        'core_ms_p50': _percentile(core_ms, 50), 'core_ms_p99': _percentile(core_ms, 99),
+        'ticks': after['ticks'] - before['ticks'],
+        'overruns': after['overruns'] - before['overruns'],
+        'neighbours_heard': len(after.get('fleet', [])), 'states': states,
+        'control_rate_hz': params['control_rate_hz'], 'params': params,
+        'target_p99_ms': TARGET_P99_MS,
+    }
+    result['meets_target'] = bool(
+        latencies and result['latency_p99_ms'] <= TARGET_P99_MS and result['overruns'] == 0)
+    return result
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0].strip())
+    parser.add_argument('--seconds', type=float, default=20.0)
+    parser.add_argument('--neighbours', type=int, default=10)
+    parser.add_argument('--policy', default=None, help='policy file (default: the shipped one)')
+    parser.add_argument('--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='extra navigator parameter, e.g. refine_solver:=dual')
+    parser.add_argument('--json', default=None, help='also write the result here')
+    opts = parser.parse_args(argv)
+    params = dict(p.split(':=', 1) for p in opts.param)
+    result = run(opts.seconds, opts.neighbours, opts.policy, params)
+    text = json.dumps(result, indent=2)
+    print(text)
+    if opts.json:
+        Path(opts.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(opts.json).write_text(text + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""
+ROS messages <-> the arrays and tuples of the core; no navigation math here.
+
+Frames (``docs/design.md``): the shared world frame (a parameter, e.g. ``map``) holds every
+robot's pose ``(x [m], y [m], yaw [rad])``; each robot's odometry starts at its ``initial_pose``
+in that frame, so its world pose is ``initial_pose ∘ odom_pose`` (:func:`compose_pose`).
+
+Fleet states are ``nav_msgs/Odometry`` on ``/fleet/states``: ``child_frame_id`` is the robot's
+name, ``header.frame_id`` the world frame, and, unlike a robot's own odometry, the twist is in
+the world frame too (``linear.x``, ``linear.y`` = (vx, vy) [m/s], ``angular.z`` = w [rad/s]).
+
+Every reader raises ``ValueError`` on a message it cannot use (wrong lengths, NaN, a frame it
+cannot place), so the node can count and skip it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import NamedTuple
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Quaternion, Twist, TwistStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from gnn_rl_nav.core.observation import adapt_scan, ObservationSpec
+
+Pose2D = tuple[float, float, float]  # (x [m], y [m], yaw [rad])
+
+
+class FleetState(NamedTuple):
+    """One robot's state as read from ``/fleet/states``."""
+
+    name: str
+    stamp: float  # [s] header stamp
+    pose: Pose2D  # world frame
+    velocity: tuple[float, float]  # world-frame (vx, vy) [m/s]
+    yaw_rate: float  # [rad/s]
+
+
+def _finite(*values: float) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def stamp_to_sec(stamp: Time) -> float:
+    """Return a ``builtin_interfaces/Time`` in seconds [s]."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+# -- scans -----------------------------------------------------------------------------------
+def scan_to_beams(msg: LaserScan, spec: ObservationSpec) -> np.ndarray:
+    """
+    Resample a LaserScan (LDS-01/02, RPLIDAR, Gazebo) to the policy's (spec.beams,) ranges [m].
+
+    :raises ValueError: from :func:`gnn_rl_nav.core.observation.adapt_scan` (empty scan, bad
+        angles or limits, a length that does not match ``angle_min``/``angle_max``).
+    """
+    ranges = np.asarray(msg.ranges, dtype=np.float64)
+    return adapt_scan(ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
+                      spec, angle_max=msg.angle_max)
+
+
+# -- poses and odometry ----------------------------------------------------------------------
+def yaw_from_quaternion(q: Quaternion) -> float:
+    """Yaw [rad] of a quaternion (normalised first); ``ValueError`` if it is zero or NaN."""
+    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    if not (math.isfinite(norm) and norm > 1e-9):
+        raise ValueError(f'bad orientation quaternion ({q.x}, {q.y}, {q.z}, {q.w})')
+    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    """Return the quaternion of a rotation by ``yaw`` [rad] about z."""
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def odom_to_pose_twist(msg: Odometry) -> tuple[Pose2D, tuple[float, float]]:
+    """
+    Odometry -> pose in the odom frame ``(x, y, yaw)`` and body twist ``(v [m/s], w [rad/s])``.
+
+    :raises ValueError: on a non-finite position or twist or an unusable orientation.
+    """
+    p = msg.pose.pose.position
+    t = msg.twist.twist
+    if not _finite(p.x, p.y, t.linear.x, t.angular.z):
+        raise ValueError(f'non-finite odometry: position ({p.x}, {p.y}), '
+                         f'twist ({t.linear.x}, {t.angular.z})')
+    return (p.x, p.y, yaw_from_quaternion(msg.pose.pose.orientation)), (t.linear.x, t.angular.z)
+
+
+def compose_pose(a: Pose2D, b: Pose2D) -> Pose2D:
+    """Compose ``a ∘ b``: the pose ``b``, given in frame ``a``, in ``a``'s parent frame."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    yaw = math.remainder(a[2] + b[2], 2.0 * math.pi)
+    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], yaw)
+
+
+def world_velocity(yaw: float, v: float) -> tuple[float, float]:
+    """Forward speed ``v`` [m/s] of a robot heading ``yaw`` [rad] -> world (vx, vy) [m/s]."""
+    return (v * math.cos(yaw), v * math.sin(yaw))
+
+
+# -- fleet states ----------------------------------------------------------------------------
+def fleet_state_to_msg(name: str, stamp: Time, pose: Pose2D, velocity: tuple[float, float],
+                       yaw_rate: float, frame_id: str) -> Odometry:
+    """Build a robot's own ``/fleet/states`` message (world-frame pose and twist)."""
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.child_frame_id = name
+    msg.pose.pose.position.x = float(pose[0])
+    msg.pose.pose.position.y = float(pose[1])
+    msg.pose.pose.orientation = quaternion_from_yaw(float(pose[2]))
+    msg.twist.twist.linear.x = float(velocity[0])
+    msg.twist.twist.linear.y = float(velocity[1])
+    msg.twist.twist.angular.z = float(yaw_rate)
+    return msg
+
+
+def fleet_state_from_msg(msg: Odometry) -> FleetState:
+    """Read a ``/fleet/states`` message; ``ValueError`` if it has no name or non-finite values."""
+    if not msg.child_frame_id:
+        raise ValueError('fleet state without a robot name (child_frame_id is empty)')
+    p = msg.pose.pose.position
+    t = msg.twist.twist
+    if not _finite(p.x, p.y, t.linear.x, t.linear.y, t.angular.z):
+        raise ValueError(f'non-finite fleet state from {msg.child_frame_id!r}')
+    yaw = yaw_from_quaternion(msg.pose.pose.orientation)
+    return FleetState(msg.child_frame_id, stamp_to_sec(msg.header.stamp), (p.x, p.y, yaw),
+                      (t.linear.x, t.linear.y), t.angular.z)
+
+
+# -- goals, commands, plans, status ----------------------------------------------------------
+def goal_to_world(msg: PoseStamped, world_frame: str) -> tuple[float, float]:
+    """
+    Read a goal pose as world (x, y) [m].
+
+    An empty ``frame_id`` is taken as the world frame; any other frame is refused (there is no
+    tf here to transform it, and driving to a misread goal is worse than not driving).
+    """
+    frame = msg.header.frame_id.lstrip('/')
+    if frame and frame != world_frame.lstrip('/'):
+        raise ValueError(f'goal in frame {msg.header.frame_id!r}, expected {world_frame!r}')
+    p = msg.pose.position
+    if not _finite(p.x, p.y):
+        raise ValueError(f'non-finite goal ({p.x}, {p.y})')
+    return (p.x, p.y)
+
+
+def twist_msg(v: float, w: float, stamped: bool, stamp: Time | None = None,
+              frame_id: str = 'base_footprint') -> Twist | TwistStamped:
+    """(v [m/s], w [rad/s]) -> ``TwistStamped`` (``stamped``) or plain ``Twist``."""
+    twist = Twist()
+    twist.linear.x = float(v)
+    twist.angular.z = float(w)
+    if not stamped:
+        return twist
+    msg = TwistStamped()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    msg.twist = twist
+    return msg
+
+
+def twist_from_msg(msg: Twist | TwistStamped) -> tuple[float, float]:
+    """(v [m/s], w [rad/s]) of a ``Twist`` or ``TwistStamped``."""
+    twist = msg.twist if isinstance(msg, TwistStamped) else msg
+    return (twist.linear.x, twist.angular.z)
+
+
+def path_to_msg(path: np.ndarray, pose: Pose2D, frame_id: str, stamp: Time) -> Path:
+    """
+    Turn a robot-frame path (n, 2) [m] into a world-frame ``nav_msgs/Path`` from the robot.
+
+    Each pose points along the segment that arrives at it (the first one along the robot).
+    """
+    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    world = [(pose[0], pose[1])] + [
+        (pose[0] + c * px - s * py, pose[1] + s * px + c * py) for px, py in pts]
+    msg = Path()
+    msg.header.stamp = stamp
+    msg.header.frame_id = frame_id
+    heading = pose[2]
+    for i, (x, y) in enumerate(world):
+        if i > 0:
+            dx, dy = x - world[i - 1][0], y - world[i - 1][1]
+            if dx * dx + dy * dy > 1e-12:
+                heading = math.atan2(dy, dx)
+        ps = PoseStamped()
+        ps.header = msg.header
+        ps.pose.position.x = float(x)
+        ps.pose.position.y = float(y)
+        ps.pose.orientation = quaternion_from_yaw(heading)
+        msg.poses.append(ps)
+    return msg
+
+
+def path_from_msg(msg: Path) -> np.ndarray:
+    """(len(poses), 2) world points [m] of a ``nav_msgs/Path``."""
+    return np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
+                    dtype=np.float64).reshape(-1, 2)
+
+
+def status_msg(status: dict) -> String:
+    """Wrap the status dictionary in a ``std_msgs/String`` as JSON."""
+    return String(data=json.dumps(status, separators=(',', ':'), allow_nan=False))
+
+
+def status_from_msg(msg: String) -> dict:
+    """Inverse of :func:`status_msg`."""
+    return json.loads(msg.data)

@@ -1,0 +1,70 @@
+"""
+Start one gnn_rl_nav navigator per Turtlebot3 namespace (ROS 2 Jazzy).
+
+    ros2 launch gnn_rl_nav fleet.launch.py robots:='tb3_0:0.0,0.0,0.0;tb3_1:2.0,0.0,3.1416'
+
+``robots`` lists ``name:x,y,yaw`` entries separated by ``;``: each robot's namespace (which is
+also its name on ``/fleet/states``) and its ``initial_pose`` in the shared world frame [m, m,
+rad]. Every navigator reads the same parameter file (keyed ``/**``, default
+``share/gnn_rl_nav/config/navigator.yaml``). On a fleet each robot usually runs its own
+navigator (``ros2 run gnn_rl_nav navigator --ros-args -r __ns:=/tb3_0 ...``); this file starts
+several from one machine, e.g. for a simulator or a shared base station.
+"""
+
+import os  # noqa: I001 - ruff takes launch/ (this folder) for first-party; it is the ROS package
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, GroupAction, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node, PushRosNamespace
+
+PACKAGE = 'gnn_rl_nav'
+DEFAULT_ROBOTS = 'tb3_0:0.0,0.0,0.0;tb3_1:2.0,0.0,3.141593'
+
+
+def parse_robots(text: str) -> list:
+    """Parse ``'name:x,y,yaw;name:x,y,yaw'`` into ``[(name, [x, y, yaw]), ...]``."""
+    robots = []
+    for entry in filter(None, (e.strip() for e in text.split(';'))):
+        name, sep, pose = entry.partition(':')
+        values = [float(v) for v in pose.split(',')] if sep else []
+        if not name.strip() or len(values) != 3:
+            raise ValueError(f'robot entry {entry!r} is not name:x,y,yaw')
+        robots.append((name.strip().strip('/'), values))
+    if not robots:
+        raise ValueError('robots is empty')
+    names = [n for n, _ in robots]
+    if len(set(names)) != len(names):
+        raise ValueError(f'robot names must be unique, got {names}')
+    return robots
+
+
+def _navigators(context, *args, **kwargs):
+    params_file = LaunchConfiguration('params_file').perform(context)
+    policy = LaunchConfiguration('policy').perform(context)
+    groups = []
+    for name, pose in parse_robots(LaunchConfiguration('robots').perform(context)):
+        overrides = {'initial_pose': pose, 'robot_name': name}
+        if policy:
+            overrides['policy'] = policy
+        groups.append(GroupAction([
+            PushRosNamespace(name),
+            Node(package=PACKAGE, executable='navigator', name='navigator', output='screen',
+                 parameters=[params_file, overrides]),
+        ]))
+    return groups
+
+
+def generate_launch_description():
+    share = get_package_share_directory(PACKAGE)
+    return LaunchDescription([
+        DeclareLaunchArgument('robots', default_value=DEFAULT_ROBOTS,
+                              description='name:x,y,yaw entries separated by ;'),
+        DeclareLaunchArgument('params_file',
+                              default_value=os.path.join(share, 'config', 'navigator.yaml'),
+                              description='navigator parameter file (keyed /**)'),
+        DeclareLaunchArgument('policy', default_value='',
+                              description="policy file; '' = the shipped one"),
+        OpaqueFunction(function=_navigators),
+    ])

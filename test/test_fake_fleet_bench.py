@@ -1,0 +1,27 @@
+"""The fleet benchmark runs end to end on a small fleet (its figures are for the report)."""
+# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
+
+import pytest
+from ros_helpers import isolated_domain, untrained_policy  # noqa: F401 - a fixture
+
+from gnn_rl_nav.ros import bench_fleet
+
+
+@pytest.mark.slow
+def test_bench_fleet__measures_each_navigators_tick_rate_and_overruns(
+        monkeypatch, tmp_path, untrained_policy):
+    monkeypatch.setenv('ROS_LOG_DIR', str(tmp_path))
+    with isolated_domain() as domain_id:
+        monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
+        result = bench_fleet.run(robots=2, seconds=4.0, warmup_s=0.5, policy=untrained_policy,
+                                 world='room2', quiet=True)
+    text = bench_fleet.report(result)
+    print(text)
+    assert sorted(result['per_robot']) == ['tb3_0', 'tb3_1']
+    assert result['window_s'] > 2.5
+    for stats in result['per_robot'].values():
+        assert 8.0 < stats['rate_hz'] < 12.0, stats
+        assert stats['overruns'] >= 0 and stats['tick_ms_p50'] > 0
+    assert result['ticks_total'] > 40
+    assert set(result['cpu_percent']) == {'fake_world', 'tb3_0', 'tb3_1'}
+    assert 'KEEP' in text and 'tb3_1' in text

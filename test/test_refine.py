@@ -1,0 +1,267 @@
+"""Lagrangian path refinement (core/refine.py): feasibility, optimality, fallbacks, inputs."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from gnn_rl_nav.core import refine as rf
+from gnn_rl_nav.core.geometry import path_clearance, path_segments, point_segment_distance
+from gnn_rl_nav.core.refine import (
+    constraint_clearance,
+    DualRefiner,
+    IpoptRefiner,
+    refine,
+    REFINE_FAILED,
+    REFINE_OK_UNCHANGED,
+    REFINE_SOLVED,
+    RefineSettings,
+)
+
+BACKENDS = ('ipopt', 'dual')
+D_SAFE = RefineSettings().d_safe  # [m]
+TOL = RefineSettings().feas_tol  # [m]
+# the dual backend aims at r + dual_inflation and stops at its first feasible iterate
+DUAL_EXTRA = RefineSettings().dual_inflation + TOL  # [m]
+
+
+def straight_path(batch: int = 1) -> torch.Tensor:
+    """(batch, 5, 2) path straight ahead, 0.25 m steps [m]."""
+    x = 0.25 * torch.arange(1, 6, dtype=torch.float64)
+    return torch.stack((x, torch.zeros_like(x)), -1).expand(batch, 5, 2).clone()
+
+
+def cluster_cases(seed: int, count: int):
+    """
+    Straight 5-point paths through a random cluster that leaves a known feasible detour.
+
+    10 points in a disc of radius 6 cm centred 0.5-0.9 m ahead and 2-10 cm to one side: the
+    reference passes within d_safe (infeasible), while the parallel path 0.4 m to the other side
+    keeps d_safe + 1 cm (so a feasible answer exists). The cluster is > 0.4 m from the robot, so
+    the first-segment relaxation does not apply and the clearance is d_safe everywhere.
+    """
+    g = torch.Generator().manual_seed(seed)
+    ref = straight_path()[0]
+    points = []
+    while len(points) < count:
+        u = torch.rand(3, generator=g, dtype=torch.float64)
+        side = 1.0 if u[0] < 0.5 else -1.0
+        centre = torch.stack((0.5 + 0.4 * u[1], side * (0.02 + 0.08 * u[2])))
+        ang = 2.0 * math.pi * torch.rand(10, generator=g, dtype=torch.float64)
+        rad = 0.06 * torch.rand(10, generator=g, dtype=torch.float64).sqrt()
+        p = centre + torch.stack((rad * ang.cos(), rad * ang.sin()), -1)
+        detour = ref.clone()
+        detour[:, 1] -= side * 0.4
+        if path_clearance(detour, p) >= D_SAFE + 0.01 and path_clearance(ref, p) < D_SAFE - TOL:
+            points.append(p)
+    pts = torch.stack(points)
+    return straight_path(count), pts, torch.ones(pts.shape[:2], dtype=torch.bool)
+
+
+@pytest.fixture(scope='module')
+def clusters():
+    path, pts, mask = cluster_cases(seed=0, count=24)
+    results = {b: refine(path, pts, mask, backend=b) for b in BACKENDS}
+    return path, pts, mask, results
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__keeps_d_safe_from_every_scan_point(clusters, backend):
+    path, pts, _, results = clusters
+    res = results[backend]
+    assert (res.status == REFINE_SOLVED).all(), res.status
+    assert res.feasible.all()
+    # checked independently of the module, with the geometry helper
+    assert (path_clearance(res.path, pts) >= D_SAFE - TOL).all()
+    assert torch.allclose(res.clearance, path_clearance(res.path, pts) - D_SAFE)
+
+
+def test_refine__backends_agree_on_random_clusters(clusters):
+    """
+    Agree within 5 cm (largest vertex difference) on at least 90 % of the cases.
+
+    Non-convex, so both are local solvers; the dual's cost is within 1.5x Ipopt's (1.1x at the
+    median). The dual overshoots by up to dual_inflation (5 mm), hence no tighter tolerance.
+    """
+    path, _, _, results = clusters
+    ip, du = results['ipopt'], results['dual']
+    diff = (ip.path - du.path).abs().amax((-2, -1))
+    assert (diff <= 0.05).double().mean() >= 0.9, diff
+    cost_ip = ((ip.path - path) ** 2).sum((-2, -1))
+    cost_du = ((du.path - path) ** 2).sum((-2, -1))
+    ratio = cost_du / cost_ip
+    assert (ratio <= 1.5).all() and ratio.median() <= 1.1, ratio
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__returns_a_feasible_reference_unchanged(backend, monkeypatch):
+    path = straight_path(2)
+    pts = torch.tensor([[[0.5, 0.5], [1.0, -0.4]], [[2.0, 2.0], [0.0, 0.0]]], dtype=torch.float64)
+    mask = torch.tensor([[True, True], [True, False]])  # a masked-out point at the robot
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError('a feasible reference must not be solved')
+
+    monkeypatch.setattr(DualRefiner, '_solve_rows', no_solve)
+    monkeypatch.setattr(IpoptRefiner, '_solve_rows', no_solve)
+    res = refine(path, pts, mask, backend=backend)
+    assert torch.equal(res.path, path)
+    assert (res.status == REFINE_OK_UNCHANGED).all() and res.feasible.all()
+    assert res.status.dtype == torch.int64
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__moves_no_farther_than_the_analytic_minimal_shift(backend):
+    """
+    Move q5 by exactly 0.1 m for a point 0.1 m beyond the path's end, slightly off axis.
+
+    q5 must leave the disc of radius d_safe around the point, so no path moves less than
+    0.2 - 0.1 = 0.1 m, and moving q5 radially away achieves that with every segment clear.
+    """
+    theta = 0.3  # [rad]
+    p = torch.tensor([1.25 + 0.1 * math.cos(theta), 0.1 * math.sin(theta)], dtype=torch.float64)
+    path = straight_path()
+    res = refine(path, p.view(1, 1, 2), torch.ones(1, 1, dtype=torch.bool), backend=backend)
+    assert res.status.item() == REFINE_SOLVED
+    shift = torch.linalg.vector_norm(res.path - path).item()
+    extra = 1e-4 if backend == 'ipopt' else DUAL_EXTRA
+    assert 0.1 - TOL <= shift <= 0.1 + extra
+    assert torch.linalg.vector_norm(res.path[0, :4] - path[0, :4]) <= extra  # q1..q4 stay
+    radial = (path[0, 4] - p) / torch.linalg.vector_norm(path[0, 4] - p)
+    assert torch.allclose(res.path[0, 4], p + (D_SAFE + (res.clearance[0])) * radial, atol=1e-3)
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__first_segment_only_keeps_the_clearance_the_robot_has(backend):
+    # beside and a little behind the robot, 0.13 m away (< d_safe): straight ahead is fine
+    behind = torch.tensor([[[-0.05, 0.12]]], dtype=torch.float64)
+    mask = torch.ones(1, 1, dtype=torch.bool)
+    res = refine(straight_path(), behind, mask, backend=backend)
+    assert res.status.item() == REFINE_OK_UNCHANGED
+    # ahead-left, 0.156 m away: no path can keep d_safe from it, but turning the first segment
+    # away and moving the later points keeps the 0.155 m the robot already has
+    ahead = torch.tensor([[[0.1, 0.12]]], dtype=torch.float64)
+    res = refine(straight_path(), ahead, mask, backend=backend)
+    assert res.status.item() == REFINE_SOLVED and res.feasible.item()
+    a, b = path_segments(res.path)
+    d = point_segment_distance(ahead, a, b)[0, :, 0]
+    assert d[0] >= torch.linalg.vector_norm(ahead) - rf.FIRST_SEGMENT_SLACK - TOL
+    assert (d[1:] >= D_SAFE - TOL).all()
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__fails_safe_when_the_robot_is_surrounded(backend):
+    ang = torch.linspace(0.0, 2.0 * math.pi, 91, dtype=torch.float64)[:-1]
+    ring = 0.15 * torch.stack((ang.cos(), ang.sin()), -1).unsqueeze(0)  # 0.15 m < d_safe
+    path = straight_path()
+    res = refine(path, ring, torch.ones(1, 90, dtype=torch.bool), backend=backend)
+    assert res.status.item() == REFINE_FAILED
+    assert torch.equal(res.path, path)
+    assert not res.feasible.item() and res.clearance.item() < -TOL
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__keeps_d_safe_plus_radius_from_neighbours(backend):
+    neighbour = torch.tensor([[[0.75, 0.2]]], dtype=torch.float64)  # 0.2 m beside the path
+    mask = torch.ones(1, 1, dtype=torch.bool)
+    margin = torch.full((1, 1), 0.105, dtype=torch.float64)  # R_s
+    assert refine(straight_path(), neighbour, mask, backend=backend).status.item() == 0
+    res = refine(straight_path(), neighbour, mask, margin, backend=backend)
+    assert res.status.item() == REFINE_SOLVED
+    assert path_clearance(res.path, neighbour).item() >= D_SAFE + 0.105 - TOL
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__verifies_against_points_left_out_of_the_problem(backend):
+    """
+    Keep the clearance from every point of a dense wall with only 3 points per problem.
+
+    Whatever the status: a SOLVED path keeps it from all points, and FAILED returns Q_ref.
+    """
+    x = torch.linspace(0.0, 1.5, 76, dtype=torch.float64)
+    wall = torch.stack((x, torch.full_like(x, 0.15)), -1).unsqueeze(0)
+    mask = torch.ones(1, 76, dtype=torch.bool)
+    settings = RefineSettings(max_points=3, segment_points=3)
+    res = refine(straight_path(), wall, mask, settings=settings, backend=backend)
+    full = constraint_clearance(res.path, wall, mask)
+    if res.status.item() == REFINE_SOLVED:
+        assert full.item() >= -TOL
+    else:
+        assert res.status.item() == REFINE_FAILED and torch.equal(res.path, straight_path())
+    assert torch.allclose(res.clearance, full)
+
+
+def test_refine__solves_a_mixed_batch_row_by_row():
+    path, pts, _ = cluster_cases(seed=1, count=3)
+    ang = torch.linspace(0.0, 2.0 * math.pi, 11, dtype=torch.float64)[:-1]
+    ring = 0.15 * torch.stack((ang.cos(), ang.sin()), -1)
+    far = torch.full((10, 2), 2.0, dtype=torch.float64)
+    pts = torch.cat((pts, ring[None], far[None]))
+    path = straight_path(5)
+    res = refine(path, pts, torch.ones(5, 10, dtype=torch.bool), backend='dual')
+    assert res.status.tolist() == [REFINE_SOLVED] * 3 + [REFINE_FAILED, REFINE_OK_UNCHANGED]
+    assert torch.equal(res.path[3:], path[3:])
+    single = refine(path[1:2], pts[1:2], torch.ones(1, 10, dtype=torch.bool), backend='dual')
+    assert torch.allclose(single.path, res.path[1:2], atol=1e-9)
+
+
+def test_ipopt_refiner__solves_one_robot_from_numpy():
+    refiner = IpoptRefiner(5, RefineSettings())
+    path = straight_path()[0].numpy()
+    q, status, clearance = refiner.solve(path, np.array([[0.6, 0.05]]), np.zeros(1))
+    assert isinstance(q, np.ndarray) and q.shape == (5, 2)
+    assert status == REFINE_SOLVED and isinstance(clearance, float) and clearance >= -TOL
+    again, status, _ = refiner.solve(path, np.array([[0.6, 0.05]]), x0=q)  # warm start
+    assert status == REFINE_SOLVED and np.allclose(again, q, atol=1e-4)
+    q, status, _ = refiner.solve(path, np.zeros((0, 2)))
+    assert status == REFINE_OK_UNCHANGED and np.array_equal(q, path)
+
+
+def test_segment_distances__match_the_geometry_reference():
+    g = torch.Generator().manual_seed(3)
+    path = torch.randn(4, 5, 2, generator=g, dtype=torch.float64)
+    path[0, 2] = path[0, 1]  # a zero-length segment
+    pts = torch.randn(4, 30, 2, generator=g, dtype=torch.float64)
+    a, b = path_segments(path)
+    assert torch.allclose(rf._segment_distances(path, pts), point_segment_distance(pts, a, b))
+
+
+@pytest.mark.parametrize('bad', [
+    {'d_safe': 0.0}, {'d_safe': float('nan')}, {'max_points': 0}, {'max_points': 2.5},
+    {'segment_points': True}, {'max_shift': -1.0}, {'feas_tol': 0.0}, {'ipopt_max_iter': 0},
+    {'dual_lr': 1.5}, {'dual_rho': 0.0}, {'dual_rho_growth': 0.5}, {'dual_rho_max': 1.0},
+    {'dual_inflation': -1e-3}, {'select_cell': -0.1}, {'dual_outer_iters': 0},
+])
+def test_refine_settings__refuse_bad_values(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        RefineSettings(**bad)
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__refuses_nan_and_wrong_shapes(backend):
+    path, pts = straight_path(), torch.tensor([[[0.6, 0.05], [1.0, 1.0]]], dtype=torch.float64)
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    with pytest.raises(ValueError, match='path_ref holds NaN'):
+        refine(path.clone().fill_(math.nan), pts, mask, backend=backend)
+    nan_pts = pts.clone()
+    nan_pts[0, 1] = math.nan
+    with pytest.raises(ValueError, match='obstacles holds NaN'):
+        refine(path, nan_pts, mask, backend=backend)
+    # a masked-out point may hold anything
+    ok = refine(path, nan_pts, torch.tensor([[True, False]]), backend=backend)
+    assert ok.status.item() == REFINE_SOLVED
+    with pytest.raises(ValueError, match='path_ref must be'):
+        refine(path[0], pts, mask, backend=backend)
+    with pytest.raises(ValueError, match='mask must be'):
+        refine(path, pts, mask.double(), backend=backend)
+    with pytest.raises(ValueError, match='margin must be'):
+        refine(path, pts, mask, torch.full((1, 2), -0.1, dtype=torch.float64), backend=backend)
+    with pytest.raises(ValueError, match='obstacles must be'):
+        refine(path, pts[0], mask, backend=backend)
+
+
+def test_refine__refuses_an_unknown_backend():
+    with pytest.raises(ValueError, match='backend'):
+        refine(straight_path(), torch.zeros(1, 0, 2), torch.zeros(1, 0, dtype=torch.bool),
+               backend='snopt')

@@ -1,0 +1,20 @@
+"""The latency benchmark runs end to end (its numbers are for the report, not asserted tight)."""
+# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
+
+import pytest
+from ros_helpers import PLUMBING_METHOD, untrained_policy  # noqa: F401 - fixture
+
+from gnn_rl_nav.ros import bench_latency
+
+pytestmark = pytest.mark.slow
+
+
+def test_bench_latency__measures_scan_to_cmd_latency_with_ten_neighbours(untrained_policy):
+    result = bench_latency.run(seconds=3.0, neighbours=10, policy=untrained_policy,
+                               params={'method': PLUMBING_METHOD})
+    print(result)
+    assert result['answered'] >= 10 and result['unanswered'] <= 1
+    assert result['neighbours_heard'] == 10
+    assert 0 < result['latency_p50_ms'] <= result['latency_p99_ms'] < 200.0
+    assert result['ticks'] >= 25 and result['overruns'] >= 0
+    assert result['states'] != ['idle']

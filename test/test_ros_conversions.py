@@ -1,0 +1,160 @@
+"""gnn_rl_nav.ros.conversions: messages <-> arrays, no DDS involved."""
+
+import math
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+import pytest
+from sensor_msgs.msg import LaserScan
+from std_msgs.msg import String
+
+from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.ros import conversions as conv
+
+SPEC = ObservationSpec()
+
+
+def lds01(ranges) -> LaserScan:
+    msg = LaserScan()
+    msg.angle_min, msg.angle_max = 0.0, 2.0 * math.pi
+    msg.angle_increment = 2.0 * math.pi / 360
+    msg.range_min, msg.range_max = 0.12, 3.5
+    msg.ranges = [float(r) for r in ranges]
+    return msg
+
+
+def odom(x, y, yaw, v=0.0, w=0.0) -> Odometry:
+    msg = Odometry()
+    msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+    msg.pose.pose.orientation = conv.quaternion_from_yaw(yaw)
+    msg.twist.twist.linear.x, msg.twist.twist.angular.z = v, w
+    return msg
+
+
+def test_scan_to_beams__lds01_zero_is_no_return_and_beams_keep_their_angle():
+    ranges = np.zeros(360)
+    ranges[90] = 1.0  # 90 deg to the left
+    beams = conv.scan_to_beams(lds01(ranges), SPEC)
+    assert beams.shape == (180,)
+    assert beams[45] == pytest.approx(1.0)
+    assert np.all(np.delete(beams, 45) == pytest.approx(SPEC.range_max))
+
+
+def test_scan_to_beams__reversed_rplidar_scan_with_inf():
+    msg = LaserScan()
+    msg.angle_min, msg.angle_max = math.pi, -math.pi + 2 * math.pi / 720
+    msg.angle_increment = -2 * math.pi / 720
+    msg.range_min, msg.range_max = 0.15, 12.0
+    ranges = np.full(720, np.inf)
+    ranges[360] = 2.0  # angle_min + 360 * inc = 0: straight ahead
+    msg.ranges = ranges.tolist()
+    beams = conv.scan_to_beams(msg, SPEC)
+    assert beams[0] == pytest.approx(2.0)
+    assert beams[90] == pytest.approx(SPEC.range_max)
+
+
+def test_scan_to_beams__length_that_does_not_match_the_angles_is_refused():
+    msg = lds01(np.ones(200))
+    with pytest.raises(ValueError, match='does not match'):
+        conv.scan_to_beams(msg, SPEC)
+
+
+def test_odom_to_pose_twist__reads_pose_yaw_and_body_twist():
+    (x, y, yaw), (v, w) = conv.odom_to_pose_twist(odom(1.0, -2.0, 2.5, 0.2, -0.3))
+    assert (x, y, v, w) == pytest.approx((1.0, -2.0, 0.2, -0.3))
+    assert yaw == pytest.approx(2.5)
+
+
+@pytest.mark.parametrize('field', ['position', 'twist', 'quaternion'])
+def test_odom_to_pose_twist__nan_or_zero_quaternion_is_a_value_error(field):
+    msg = odom(0.0, 0.0, 0.0)
+    if field == 'position':
+        msg.pose.pose.position.x = math.nan
+    elif field == 'twist':
+        msg.twist.twist.angular.z = math.inf
+    else:
+        msg.pose.pose.orientation.w = 0.0
+    with pytest.raises(ValueError):
+        conv.odom_to_pose_twist(msg)
+
+
+def test_compose_pose__initial_pose_then_odometry():
+    world = conv.compose_pose((1.0, 2.0, math.pi / 2), (1.0, 0.5, 0.25))
+    assert world == pytest.approx((0.5, 3.0, math.pi / 2 + 0.25))
+    wrapped = conv.compose_pose((0.0, 0.0, 3.0), (0.0, 0.0, 1.0))
+    assert wrapped[2] == pytest.approx(4.0 - 2 * math.pi)
+
+
+def test_fleet_state__round_trip_keeps_name_world_pose_and_world_velocity():
+    msg = conv.fleet_state_to_msg('tb3_1', Time(sec=12, nanosec=500_000_000),
+                                  (1.0, 2.0, -0.5), (0.1, -0.2), 0.3, 'map')
+    assert msg.child_frame_id == 'tb3_1' and msg.header.frame_id == 'map'
+    state = conv.fleet_state_from_msg(msg)
+    assert state.name == 'tb3_1'
+    assert state.stamp == pytest.approx(12.5)
+    assert state.pose == pytest.approx((1.0, 2.0, -0.5))
+    assert state.velocity == pytest.approx((0.1, -0.2))
+    assert state.yaw_rate == pytest.approx(0.3)
+
+
+def test_fleet_state__without_name_or_with_nan_is_refused():
+    msg = conv.fleet_state_to_msg('', Time(), (0.0, 0.0, 0.0), (0.0, 0.0), 0.0, 'map')
+    with pytest.raises(ValueError, match='name'):
+        conv.fleet_state_from_msg(msg)
+    msg.child_frame_id = 'x'
+    msg.twist.twist.linear.y = math.nan
+    with pytest.raises(ValueError):
+        conv.fleet_state_from_msg(msg)
+
+
+def test_world_velocity__points_along_the_heading():
+    assert conv.world_velocity(math.pi / 2, 0.2) == pytest.approx((0.0, 0.2))
+
+
+def test_path_to_msg__robot_frame_path_lands_in_the_world_from_the_robot():
+    path = np.array([[0.25, 0.0], [0.5, 0.25]])
+    msg = conv.path_to_msg(path, (1.0, 1.0, math.pi / 2), 'map', Time(sec=3))
+    assert msg.header.frame_id == 'map'
+    pts = conv.path_from_msg(msg)
+    assert pts == pytest.approx(np.array([[1.0, 1.0], [1.0, 1.25], [0.75, 1.5]]))
+    yaws = [conv.yaw_from_quaternion(p.pose.orientation) for p in msg.poses]
+    assert yaws == pytest.approx([math.pi / 2, math.pi / 2, 3 * math.pi / 4])
+
+
+def test_twist_msg__stamped_by_default_plain_on_request():
+    stamped = conv.twist_msg(0.1, -0.5, True, Time(sec=1), 'base_footprint')
+    assert isinstance(stamped, TwistStamped)
+    assert stamped.header.frame_id == 'base_footprint'
+    assert conv.twist_from_msg(stamped) == pytest.approx((0.1, -0.5))
+    plain = conv.twist_msg(0.1, -0.5, False)
+    assert isinstance(plain, Twist)
+    assert conv.twist_from_msg(plain) == pytest.approx((0.1, -0.5))
+
+
+@pytest.mark.parametrize('frame', ['map', '/map', ''])
+def test_goal_to_world__accepts_the_world_frame_or_none(frame):
+    msg = PoseStamped()
+    msg.header.frame_id = frame
+    msg.pose.position.x, msg.pose.position.y = 2.0, -1.0
+    assert conv.goal_to_world(msg, 'map') == (2.0, -1.0)
+
+
+def test_goal_to_world__refuses_another_frame_and_nan():
+    msg = PoseStamped()
+    msg.header.frame_id = 'odom'
+    with pytest.raises(ValueError, match='frame'):
+        conv.goal_to_world(msg, 'map')
+    msg.header.frame_id = 'map'
+    msg.pose.position.y = math.nan
+    with pytest.raises(ValueError):
+        conv.goal_to_world(msg, 'map')
+
+
+def test_status_msg__is_json_and_refuses_nan():
+    msg = conv.status_msg({'state': 'idle', 'tick_ms': 1.5})
+    assert isinstance(msg, String)
+    assert conv.status_from_msg(msg) == {'state': 'idle', 'tick_ms': 1.5}
+    with pytest.raises(ValueError):
+        conv.status_msg({'tick_ms': math.nan})

@@ -1,0 +1,122 @@
+"""The navigator's parameter file, parameter table and launch file (no DDS involved)."""
+
+import importlib.util
+from pathlib import Path
+import py_compile
+import sys
+import types
+
+import pytest
+import yaml
+
+from gnn_rl_nav.ros import navigator_node as nn
+
+REPO = Path(__file__).resolve().parents[1]
+LAUNCH = REPO / 'launch' / 'fleet.launch.py'
+
+
+def _yaml_parameters() -> dict:
+    data = yaml.safe_load((REPO / 'config' / 'navigator.yaml').read_text())
+    assert list(data) == ['/**'], 'one file for every namespace'
+    return data['/**']['ros__parameters']
+
+
+def test_navigator_yaml__lists_every_parameter_with_its_declared_type():
+    params = _yaml_parameters()
+    assert sorted(params) == sorted(nn.PARAMETER_NAMES)
+    for spec in nn.PARAMETERS:
+        value = params[spec.name]
+        # ROS parameters are typed: 10 for a double parameter is refused at start-up.
+        assert type(value) is type(spec.default), (spec.name, value, spec.default)
+        if isinstance(value, list):
+            assert all(type(v) is float for v in value), spec.name
+
+
+def test_navigator_yaml__values_build_valid_settings():
+    settings = nn.settings_from_values(_yaml_parameters(), 'tb3_0')
+    assert settings.robot_name == 'tb3_0'
+    assert settings.control_rate_hz == 10.0
+    assert settings.cmd_vel_stamped is True
+
+
+def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_units():
+    for spec in nn.PARAMETERS:
+        desc = nn.describe(spec)
+        assert desc.description, spec.name
+        numeric = isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool)
+        if numeric:
+            assert '[' in desc.description, f'{spec.name}: no units'
+            assert desc.floating_point_range or desc.integer_range, f'{spec.name}: no range'
+        if spec.choices:
+            assert all(c in desc.description for c in spec.choices)
+
+
+@pytest.mark.parametrize('change, match', [
+    ({'d_safe': -1.0}, 'd_safe'),
+    ({'method': 'dwa'}, 'method'),
+    ({'k_rep_mode': 'auto'}, 'k_rep_mode'),
+    ({'refine_solver': 'osqp'}, 'refine_solver'),
+    ({'max_lin_vel': 0.0}, 'max_lin_vel'),
+    ({'sensor_timeout_s': 0.0}, 'sensor_timeout_s'),
+    ({'initial_pose': [0.0, 1.0]}, 'initial_pose'),
+    ({'comm_radius': 0.0}, 'comm_radius'),
+])
+def test_settings_from_values__refuses_bad_values_naming_them(change, match):
+    values = {**_yaml_parameters(), **change}
+    with pytest.raises(ValueError, match=match):
+        nn.settings_from_values(values, 'tb3_0')
+
+
+def test_fleet_launch__compiles():
+    py_compile.compile(str(LAUNCH), doraise=True)
+
+
+class _Recorded:
+    """Stand-in for a launch class: keeps its arguments."""
+
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+class _Config(_Recorded):
+    def perform(self, context):
+        return context.launch_configurations[self.args[0]]
+
+
+def test_fleet_launch__one_namespaced_navigator_per_robot_with_its_initial_pose(monkeypatch):
+    """Run the launch file against recording stand-ins of launch / launch_ros (not here)."""
+    fake = {
+        'launch': {'LaunchDescription': _Recorded},
+        'launch.actions': {'DeclareLaunchArgument': _Recorded, 'GroupAction': _Recorded,
+                           'OpaqueFunction': _Recorded},
+        'launch.substitutions': {'LaunchConfiguration': _Config},
+        'launch_ros.actions': {'Node': _Recorded, 'PushRosNamespace': _Recorded},
+        'ament_index_python.packages': {
+            'get_package_share_directory': lambda pkg: f'/opt/share/{pkg}'},
+    }
+    for name, attrs in fake.items():
+        module = types.ModuleType(name)
+        module.__dict__.update(attrs)
+        monkeypatch.setitem(sys.modules, name, module)
+    spec = importlib.util.spec_from_file_location('fleet_launch', LAUNCH)
+    launch = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(launch)
+
+    description = launch.generate_launch_description()
+    actions = description.args[0]
+    defaults = {a.args[0]: a.kwargs['default_value'] for a in actions[:-1]}
+    assert defaults['params_file'] == '/opt/share/gnn_rl_nav/config/navigator.yaml'
+    context = types.SimpleNamespace(launch_configurations={
+        **defaults, 'robots': 'tb3_0:0.0,0.0,0.0; tb3_1:2.0,-1.0,3.14', 'policy': ''})
+    groups = actions[-1].kwargs['function'](context)
+    assert len(groups) == 2
+    for group, (name, pose) in zip(groups, [('tb3_0', [0.0, 0.0, 0.0]),
+                                            ('tb3_1', [2.0, -1.0, 3.14])], strict=True):
+        push, node = group.args[0]
+        assert push.args == (name,)
+        assert node.kwargs['executable'] == 'navigator'
+        params_file, overrides = node.kwargs['parameters']
+        assert params_file == defaults['params_file']
+        assert overrides == {'initial_pose': pose, 'robot_name': name}
+    with pytest.raises(ValueError, match='name:x,y,yaw'):
+        launch.parse_robots('tb3_0:1.0,2.0')
