@@ -15,7 +15,7 @@ bc_updates: 60
 bc_beta_start: 0.4
 bc_beta_final: 0.05
 bc_lr: 0.0005
-total_steps: 1000000        # PPO robot-steps after the warm start
+total_steps: 400000         # PPO robot-steps after the warm start
 rollout: 64
 lr: 0.00002                 # conservative: stage-1 PPO at 1e-4 with log std -1.2 degraded the policy
 gamma: 0.99
