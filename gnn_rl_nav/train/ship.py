@@ -34,7 +34,8 @@ def _eval_table(paths: list[Path]) -> list[str]:
     return lines
 
 
-def write_card(run: Path, name: str, evals: list[Path], dest: Path) -> Path:
+def write_card(run: Path, name: str, evals: list[Path], dest: Path,
+               notes: list[str] | None = None) -> Path:
     """Write ``<dest>/<name>.md`` for the policy of ``run``; returns its path."""
     policy = GnnPolicy.load(run / 'policy.pt')
     meta = policy.meta
@@ -51,20 +52,33 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path) -> Path:
     reward = settings['reward']
     last_bc = next((h for h in reversed(history) if h['phase'] == 'bc'), None)
     last_ppo = next((h for h in reversed(history) if h['phase'] == 'ppo'), None)
-    command = (f'gnn-rl-nav train --config config/train/{name}.yaml --out {run} '
-               f'[--resume]   # then: gnn-rl-nav ship --run {run} --name {name}')
+    stages = [(run, settings, meta)]
+    while stages[0][1].get('init_policy'):  # the earlier stages this run started from
+        prev_file = Path(stages[0][1]['init_policy'])
+        prev_settings = json.loads((prev_file.parent / 'settings.json').read_text())
+        stages.insert(0, (prev_file.parent, prev_settings, GnnPolicy.load(prev_file).meta))
+    commands = [
+        f'gnn-rl-nav train --config config/train/{name}'
+        + ('' if i == 0 else f'-stage{i + 1}') + f'.yaml --out {r}'
+        for i, (r, _, _) in enumerate(stages)
+    ]
+    commands.append(f'gnn-rl-nav ship --run {run} --name {name} --eval <eval JSON files>')
+    total_steps = sum(m.get('robot_steps', 0) for _, _, m in stages)
+    total_hours = sum(m.get('wall_clock_h', 0.0) for _, _, m in stages)
     lines = [
         f'# Model card: `{name}`',
         '',
         f'- **Method in the training loop:** `{meta.get("method")}`'
         + (' (APF applied to the policy path, k_rep from the policy)'
            if meta.get('method') == 'gnn-rl-apf' else ' (policy path followed as is)'),
-        f'- **Training command:** `{command}`',
-        f'- **Seed:** {meta.get("seed")}',
-        f'- **Robot-steps:** {meta.get("robot_steps"):,} (DAgger warm start + PPO)',
-        f'- **Iterations:** {meta.get("bc_iterations")} DAgger, {meta.get("ppo_iterations")} PPO',
-        f'- **Wall-clock:** {meta.get("wall_clock_h")} h on a 2-core CPU machine',
-        f'- **Commit of the trainer:** `{meta.get("commit")}`',
+        '- **Training commands** (in order; a stage starts from the one before):',
+        *[f'  {i + 1}. `{c}`' for i, c in enumerate(commands)],
+        *[f'- **Stage {i + 1}** ({r}): seed {m.get("seed")}, {m.get("robot_steps", 0):,} '
+          f'robot-steps, {m.get("bc_iterations")} DAgger + {m.get("ppo_iterations")} PPO '
+          f'iterations, {m.get("wall_clock_h")} h, trainer commit `{m.get("commit")}`'
+          for i, (r, _, m) in enumerate(stages)],
+        f'- **Total:** {total_steps:,} robot-steps, {total_hours:.2f} h wall-clock on a 2-core '
+        'CPU machine (shared with other work while it trained)',
         f'- **Observation spec:** {json.dumps(policy.config.to_dict()["obs"])}',
         f'- **Path:** {policy.config.path_points} points, rho_max {policy.config.rho_max} m, '
         f'k_rep_max {policy.config.k_rep_max} m^3',
@@ -81,7 +95,7 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path) -> Path:
         f'w_s = {reward["smooth_weight"]} (Eq. 8); **added terms (not in the paper):** '
         f'arrival bonus {reward["arrival_bonus"]}, step penalty {reward["step_penalty"]}; '
         f'PPO sees reward x {settings["reward_scale"]}.',
-        f'- Maps: train_open / train_obstacles / train_corridor with weights '
+        f'- Maps of the last stage: {", ".join(settings.get("maps", []))} with weights '
         f'{settings["map_weights"]}; robot-count groups {settings["robots"]} with '
         f'{settings["worlds"]} worlds each (groups > 4 robots after '
         f'{settings["curriculum_steps"]:,} robot-steps).',
@@ -93,7 +107,10 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path) -> Path:
         lines.append(f'- Last PPO iteration: success in the rollouts '
                      f'{100 * last_ppo["success_rate"]:.1f}%, episode return '
                      f'{last_ppo["episode_return"]:.1f}, {last_ppo["SPS"]:.0f} robot-steps/s.')
+    lines += [f'- Note: {n}' for n in notes or []]
     lines += ['', '## Evaluation', '', *_eval_table(evals), '',
+              'The full tables (50 episodes a row, beside the paper) are in docs/results.md '
+              '(`gnn-rl-nav reproduce`).', '',
               'Each row: `gnn-rl-nav eval --scenario S --robots N --method M --episodes E '
               '--seed K --policy <this file> --json OUT`.', '']
     card = dest / f'{name}.md'
@@ -107,6 +124,7 @@ def main(argv: list[str]) -> int:
     p.add_argument('--name', required=True, choices=('gnn-rl', 'gnn-rl-apf'))
     p.add_argument('--eval', type=Path, nargs='*', default=[], help='eval JSON files')
     p.add_argument('--dest', type=Path, default=POLICY_DIR)
+    p.add_argument('--note', action='append', default=[], help='a fact for the card')
     a = p.parse_args(argv)
     src = a.run / 'policy.pt'
     if not src.is_file():
@@ -116,6 +134,6 @@ def main(argv: list[str]) -> int:
             raise FileNotFoundError(f'evaluation file {e} does not exist')
     a.dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(src, a.dest / f'{a.name}.pt')
-    card = write_card(a.run, a.name, a.eval, a.dest)
+    card = write_card(a.run, a.name, a.eval, a.dest, a.note)
     print(f'shipped {a.dest / (a.name + ".pt")} with {card}')
     return 0
