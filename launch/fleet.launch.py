@@ -11,7 +11,7 @@ navigator (``ros2 run gnn_rl_nav navigator --ros-args -r __ns:=/tb3_0 ...``); th
 several from one machine, e.g. for a simulator or a shared base station.
 """
 
-import os  # noqa: I001 - ruff takes launch/ (this folder) for first-party; it is the ROS package
+import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription

@@ -54,7 +54,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (
     DurabilityPolicy,
@@ -104,6 +104,7 @@ STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 WATCHDOG_SLACK_S = 0.002  # [s] a watchdog fires this much after its reading expired
+SPIN_WAKE_S = 0.1  # [s] longest wait of the spin loop (a stop request is seen within it)
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
 
@@ -594,17 +595,16 @@ class NavigatorNode(Node):
             self._cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt(f'signal {signum}')
-
-
 def main(args=None) -> int:
     """Entry point of ``ros2 run gnn_rl_nav navigator``; returns the exit status."""
     torch.set_num_threads(1)  # B = 1: threads cost more than they bring, and robots are small
-    # rclpy's signal handlers would shut the context down before the robot is told to stop: take
-    # SIGINT (KeyboardInterrupt, Python's default) and SIGTERM here, send zero, then shut down.
+    # rclpy's signal handlers shut the context down before the robot could be told to stop, and
+    # a KeyboardInterrupt raised inside a pybind call comes out as a RuntimeError: SIGINT and
+    # SIGTERM only ask the spin loop to end; then a zero command goes out, then shutdown.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _interrupt)
+    stop = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     node = None
     try:
         try:
@@ -612,7 +612,10 @@ def main(args=None) -> int:
         except (PolicyFileError, ParameterException, ValueError) as exc:
             rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
             return 1
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_WAKE_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -43,7 +43,6 @@ from gnn_rl_nav.train.env import FleetEnv, reward, RewardSettings
 from gnn_rl_nav.train.expert import Expert
 
 
-
 @dataclass(frozen=True)
 class TrainSettings:
     """Every knob of a training run (also the YAML schema of ``config/train/*.yaml``)."""
