@@ -317,7 +317,8 @@ class BagReader:
                 classes[name] = message_class(info.type)
             except LookupError as exc:
                 raise BagError(self.files[0], f'topic {name!r} has unknown message type '
-                                              f'{info.type!r}: {exc}') from None
+                                              f'{info.type!r}: {exc}; install its package or '
+                                              'leave the topic out') from None
         return classes
 
     @property

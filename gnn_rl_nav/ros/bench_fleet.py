@@ -15,7 +15,9 @@ with up to 9 neighbours) for ``--seconds`` after the goals, and measures, from e
 
 The fleet keeps its rate when every robot achieves at least 95 % of 10 Hz and at most 1 % of
 all ticks overrun (``tick_ms`` is wall time: a tick preempted by another process on a busy
-machine counts). It also reports each process's CPU use during the run and the load average.
+machine counts). It also reports each process's CPU use during the run, how busy the whole
+machine was and how much of that was this fleet (other work on a shared machine slows the
+ticks down), and the load average.
 With no shipped policy yet it uses an untrained policy file: the compute per tick is the same
 (the network, APF and refinement run whatever the weights), only the driving differs.
 It prints a table and a verdict (exit status 0 when the rate is kept), and writes the result
@@ -32,7 +34,7 @@ from pathlib import Path
 import sys
 import tempfile
 
-from gnn_rl_nav.ros.record import FleetConfig, run_fleet, shipped_policy
+from gnn_rl_nav.ros.record import FleetConfig, parse_params, run_fleet, shipped_policy
 
 TARGET_HZ = 10.0
 RATE_SLACK = 0.05  # a robot keeps the rate when it achieves >= 95 % of it
@@ -66,18 +68,21 @@ def window_stats(items: list, t_from: float, t_to: float) -> dict:
     before = [(t, s) for t, s in items if t < t_from]
     if len(inside) < 2:
         return {'ticks': 0, 'rate_hz': 0.0, 'overruns': None, 'tick_ms_p50': None,
-                'tick_ms_p99': None, 'tick_ms_max': None, 'max_gap_ms': None, 'states': []}
+                'tick_ms_p99': None, 'tick_ms_max': None, 'core_ms_p50': None,
+                'core_ms_p99': None, 'max_gap_ms': None, 'states': []}
     base = before[-1] if before else inside[0]
     t0, s0 = base
     t1, s1 = inside[-1]
     ticks = s1['ticks'] - s0['ticks']
     ms = [s['tick_ms'] for _, s in inside if s.get('tick_ms') is not None]
+    core = [s['core_ms'] for _, s in inside if s.get('core_ms') is not None]
     times = [t for t, _ in inside]
     gaps = [b - a for a, b in zip(times[:-1], times[1:], strict=True)]
     return {'ticks': ticks, 'rate_hz': round(ticks / (t1 - t0), 2) if t1 > t0 else 0.0,
             'overruns': s1['overruns'] - s0['overruns'],
             'tick_ms_p50': _percentile(ms, 50), 'tick_ms_p99': _percentile(ms, 99),
             'tick_ms_max': round(max(ms), 2) if ms else None,
+            'core_ms_p50': _percentile(core, 50), 'core_ms_p99': _percentile(core, 99),
             'max_gap_ms': round(1e3 * max(gaps), 1) if gaps else None,
             'states': sorted({s['state'] for _, s in inside})}
 
@@ -142,29 +147,35 @@ def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
         'tick_ms_p99': _percentile(all_ms, 99),
         'tick_ms_max': round(max(all_ms), 2) if all_ms else None,
         'per_robot': per_robot, 'method': result.method, 'policy': Path(result.policy).name,
+        'navigator_params': dict(navigator_params or {}),
         'note': note, 'fleet_outcome': result.outcome,
         'world_reached': world.get('reached'), 'world_collided': world.get('collided'),
         'start_s': round(result.start_s, 1), 'cpu_percent': cpu,
         'navigator_cpu_percent_mean': round(sum(v for k, v in cpu.items() if k != 'fake_world')
                                             / max(1, len(cpu) - 1), 1) if cpu else None,
-        'cores': os.cpu_count(), 'load_average_1min': load}
+        'cores': os.cpu_count(), 'load_average_1min': load,
+        'machine_busy_percent': None if result.machine_busy is None
+        else round(100.0 * result.machine_busy, 1),
+        'fleet_share_percent': round(sum(cpu.values()) / (os.cpu_count() or 1), 1)
+        if cpu else None}
 
 
 def report(r: dict) -> str:
     """Format the benchmark's table and verdict."""
     lines = [f"fleet of {r['robots']} navigator processes + fake world, {r['method']} "
-             f"({r['policy']}), window {r['window_s']} s"]
+             f"({r['policy']}) {r['navigator_params'] or ''}, window {r['window_s']} s"]
     if r['note']:
         lines.append(f"  note: {r['note']}")
-    lines.append(f"  {'robot':<8} {'rate Hz':>8} {'overruns':>8} {'p50 ms':>7} {'p99 ms':>7} "
-                 f"{'max ms':>7} {'max gap ms':>10}")
+    lines.append(f"  {'robot':<8} {'rate Hz':>8} {'overruns':>8} {'tick ms p50':>11} "
+                 f"{'p99':>7} {'max':>7} {'core ms p50':>11} {'p99':>7} {'max gap ms':>10}")
     for name, s in r['per_robot'].items():
         lines.append(f"  {name:<8} {s['rate_hz']:>8} {s['overruns']!s:>8} "
-                     f"{s['tick_ms_p50']!s:>7} {s['tick_ms_p99']!s:>7} {s['tick_ms_max']!s:>7} "
-                     f"{s['max_gap_ms']!s:>10}")
+                     f"{s['tick_ms_p50']!s:>11} {s['tick_ms_p99']!s:>7} {s['tick_ms_max']!s:>7} "
+                     f"{s['core_ms_p50']!s:>11} {s['core_ms_p99']!s:>7} {s['max_gap_ms']!s:>10}")
     lines.append(f"  CPU: fake world {r['cpu_percent'].get('fake_world')} %, navigator mean "
-                 f"{r['navigator_cpu_percent_mean']} % (of one core); {r['cores']} cores, "
-                 f"load average {r['load_average_1min']}")
+                 f"{r['navigator_cpu_percent_mean']} % (of one core); the machine ({r['cores']} "
+                 f"cores) {r['machine_busy_percent']} % busy, of which this fleet "
+                 f"{r['fleet_share_percent']} %; load average {r['load_average_1min']}")
     verdict = 'KEEPS' if r['keeps_rate'] else 'DOES NOT KEEP'
     lines.append(f"  {verdict} {r['target_hz']:g} Hz: min {r['rate_hz_min']} Hz, mean "
                  f"{r['rate_hz_mean']} Hz, {r['overruns_total']} overruns in {r['ticks_total']} "
@@ -183,9 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--policy', type=Path)
     parser.add_argument('--method')
     parser.add_argument('--world', default='circle10')
+    parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                        help='extra navigator parameter, e.g. refine_solver:=dual')
     parser.add_argument('--json', type=Path, help='write the result here')
     args = parser.parse_args(argv)
-    result = run(args.robots, args.seconds, args.warmup, args.policy, args.method, args.world)
+    result = run(args.robots, args.seconds, args.warmup, args.policy, args.method, args.world,
+                 parse_params(args.param))
     print(report(result))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -109,14 +109,18 @@ def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
         'domain_id': result.domain_id, 'commands': result.commands}
 
 
-def plot(result: FleetResult, history: list[dict], path: Path, title: str) -> Path:
-    """Draw the run's trajectories (the look of the paper's figures, ``eval/plot.py``)."""
+def plot(world: dict, method: str, history: list[dict], path: Path, title: str) -> Path:
+    """
+    Draw a run's trajectories (the look of the paper's figures, ``eval/plot.py``).
+
+    :param world: :meth:`gnn_rl_nav.ros.fake_robot_node.WorldSpec.to_dict`.
+    :param history: the run's ``/fake_world/status`` messages, in order.
+    """
     import numpy as np
 
     from gnn_rl_nav.eval.harness import EpisodeTrace
     from gnn_rl_nav.eval.plot import plot_episode_file
 
-    world = result.world
     n = len(world['robots'])
     start = np.array([r['start'] for r in world['robots']], dtype=float).reshape(n, 3)
     positions = [start[:, :2]]
@@ -126,13 +130,27 @@ def plot(result: FleetResult, history: list[dict], path: Path, title: str) -> Pa
     final = history[-1]['robots'] if history else []
     codes = np.array([STATE_CODES.get(r['state'], 3) for r in final] or [3] * n)
     trace = EpisodeTrace(
-        scenario=world['name'], method=result.method, robots=n, episode=0,
+        scenario=world['name'], method=method, robots=n, episode=0,
         map_size=np.array(world['map_size'], dtype=float),
         circles=np.array(world['circles'], dtype=float).reshape(-1, 3),
         boxes=np.array(world['boxes'], dtype=float).reshape(-1, 4), start=start,
         goal=np.array([r['goal'] for r in world['robots']], dtype=float).reshape(n, 2),
         positions=np.stack(positions), status=codes, goal_tolerance=0.2, robot_radius=0.105)
     return plot_episode_file(trace, path, title=title)
+
+
+def plot_bag(bag: Path, path: Path) -> Path:
+    """Draw the trajectories of a bag recorded by ``gnn-rl-nav record`` (or the demo)."""
+    from gnn_rl_nav.ros.bag import BagReader
+    from gnn_rl_nav.ros.record import RUN_KEY
+
+    run = json.loads(BagReader(bag).custom_data[RUN_KEY])
+    history = world_history_from_bag(bag)
+    final = history[-1] if history else {'reached': 0, 'collided': 0}
+    n = len(run['world']['robots'])
+    return plot(run['world'], run['method'], history, path,
+                f"{Path(bag).name}: {final['reached']}/{n} reached, {final['collided']} "
+                'collided')
 
 
 def summary(m: dict) -> str:
@@ -208,7 +226,7 @@ def main(argv: list[str] | None = None) -> int:
     m = metrics(result, history or result.world_history, time.monotonic() - t0)
     (out / 'metrics.json').write_text(json.dumps(m, indent=2) + '\n', encoding='utf-8')
     if history:
-        plot(result, history, out / 'trajectories.png',
+        plot(result.world, result.method, history, out / 'trajectories.png',
              f"{m['world']['name']}: {m['reached']}/{m['robots']} reached, "
              f"{m['collisions']} collisions, {m['time_s'] or '-'} s")
     print(summary(m))

@@ -12,7 +12,10 @@ Two modes (parameter ``mode``):
   by ``rate``, optionally looped, optionally with ``/clock`` (for ``use_sim_time``), with the QoS
   the bag says its publishers offered, and with namespaces remapped (``remap_namespaces:=
   ['/tb3_0=/robot_a']``). The node ends (exit status 0) at the end of the bag unless it loops;
-  a broken bag ends it at start-up (exit status 1) with an error naming the file and the fault.
+  a broken bag ends it at start-up (exit status 1) with an error naming the file and the fault,
+  and so does a topic whose message type is not installed here (leave it out with
+  ``exclude_topics`` or choose ``topics``). ``wait_for_subscribers`` holds the playback until
+  the named topics have readers (so nothing is lost to discovery).
 * ``sim`` closes the loop without Gazebo: one process hosts a whole fleet in a world file
   (``config/worlds/*.yaml``, see :func:`load_world`) and integrates each robot's ``cmd_vel``
   with the simulator's unicycle kinematics (:class:`gnn_rl_nav.sim.world.BatchedWorld`, one
@@ -55,7 +58,7 @@ from rcl_interfaces.msg import (
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -86,6 +89,11 @@ GOAL_LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 GOAL_VOLATILE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+# The simulated fleet's many endpoints go without rclpy's default event handlers (one waitable
+# each, rebuilt into every wait set: most of the node's CPU with 10 robots); a node on the
+# other end of a QoS mismatch still reports it.
+QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 FAR_AWAY = 1.0e6  # [m] the simulator's own goal: the node judges arrivals itself
 STOPPED = 1e-3  # [m/s], [rad/s] a command this small is a stop
@@ -645,18 +653,21 @@ class SimEngine:
             r.next_odom = self.t0 + 0.1 + phase
             r.next_scan = r.next_odom + physics_period
             ns = '/' + r.name
-            r.scan_pub = node.create_publisher(LaserScan, f'{ns}/scan', SCAN_QOS)
-            r.odom_pub = node.create_publisher(Odometry, f'{ns}/odom', ODOM_QOS)
-            r.goal_pub = node.create_publisher(PoseStamped, f'{ns}/goal_pose', GOAL_LATCHED_QOS)
+            r.scan_pub = node.create_publisher(LaserScan, f'{ns}/scan', SCAN_QOS,
+                                               event_callbacks=QUIET_PUB)
+            r.odom_pub = node.create_publisher(Odometry, f'{ns}/odom', ODOM_QOS,
+                                               event_callbacks=QUIET_PUB)
+            r.goal_pub = node.create_publisher(PoseStamped, f'{ns}/goal_pose', GOAL_LATCHED_QOS,
+                                               event_callbacks=QUIET_PUB)
             node.create_subscription(cmd_type, f'{ns}/cmd_vel',
-                                     lambda m, r=r: self._on_cmd(r, m), CMD_QOS)
-            # Goals from others too; a volatile writer (RViz) does not match the latched reader.
-            node.create_subscription(
-                PoseStamped, f'{ns}/goal_pose', lambda m, r=r: self._on_goal(r, m),
-                GOAL_LATCHED_QOS,
-                event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _: None))
-            node.create_subscription(PoseStamped, f'{ns}/goal_pose',
-                                     lambda m, r=r: self._on_goal(r, m), GOAL_VOLATILE_QOS)
+                                     lambda m, r=r: self._on_cmd(r, m), CMD_QOS,
+                                     event_callbacks=QUIET_SUB)
+            # Goals from others too: a latched reader (goals published before the world
+            # started) and a volatile one (RViz's writer does not match a latched reader).
+            for qos in (GOAL_LATCHED_QOS, GOAL_VOLATILE_QOS):
+                node.create_subscription(PoseStamped, f'{ns}/goal_pose',
+                                         lambda m, r=r: self._on_goal(r, m), qos,
+                                         event_callbacks=QUIET_SUB)
             r.scan_msg = self._scan_template(r.name)
         self._status_pub = node.create_publisher(String, s.status_topic, STATUS_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -685,7 +696,11 @@ class SimEngine:
 
     def _on_goal(self, robot: Robot, msg: PoseStamped) -> None:
         goal = (float(msg.pose.position.x), float(msg.pose.position.y))
-        if not all(map(math.isfinite, goal)):
+        frame = msg.header.frame_id.lstrip('/')
+        if not all(map(math.isfinite, goal)) or frame and frame != self.s.world_frame:
+            self.node.get_logger().warning(
+                f'{robot.name}: goal ignored (frame {msg.header.frame_id!r}, expected '
+                f'{self.s.world_frame!r}, or not finite)', throttle_duration_sec=5.0)
             return
         if self.goals_sent_t is None:  # goals from elsewhere (RViz, a script) start the run too
             self.goals_sent_t = time.monotonic() - self.t0

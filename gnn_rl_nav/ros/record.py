@@ -168,6 +168,18 @@ class Process:
         return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def machine_cpu() -> tuple[float, float] | None:
+    """(busy, total) CPU time [s] of the whole machine so far, all cores (Linux /proc/stat)."""
+    try:
+        fields = [int(v) for v in Path('/proc/stat').read_text().split('\n')[0].split()[1:]]
+    except (OSError, ValueError):
+        return None
+    tick = os.sysconf('SC_CLK_TCK')
+    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)  # idle + iowait
+    total = sum(fields[:8])
+    return ((total - idle) / tick, total / tick)
+
+
 def stop_all(procs: list[Process], timeout: float = 8.0) -> dict[str, int]:
     """
     Stop processes together as Ctrl-C does; returns each one's exit status.
@@ -282,6 +294,7 @@ class FleetResult:
     commands: list  # the processes' command lines
     return_codes: dict  # process name -> exit status
     cpu_run_s: dict = field(default_factory=dict)  # process name -> CPU time [s] in the run
+    machine_busy: float | None = None  # busy fraction of all the machine's cores in the run
 
     @property
     def completed(self) -> bool:
@@ -467,6 +480,7 @@ def run_fleet(cfg: FleetConfig) -> FleetResult:
         t_start = time.monotonic()
         start_s = None
         cpu_run: dict = {}
+        machine_busy = None
         goals_sent = False
         run_t0 = None
         outcome, reason = 'stopped', ''
@@ -522,9 +536,13 @@ def run_fleet(cfg: FleetConfig) -> FleetResult:
                     goals_sent = True
                     run_t0 = time.monotonic()
                     cpu0 = {p.name: p.cpu_s() for p in procs}
+                    machine0 = machine_cpu()
                     outcome, reason = _watch(cfg, monitor, procs, run_t0, say)
                     cpu_run = {p.name: round(p.cpu_s() - cpu0[p.name], 3) for p in procs
                                if p.cpu_s() is not None and cpu0[p.name] is not None}
+                    machine1 = machine_cpu()
+                    if machine0 and machine1 and machine1[1] > machine0[1]:
+                        machine_busy = (machine1[0] - machine0[0]) / (machine1[1] - machine0[1])
                     if outcome != 'process died':
                         time.sleep(LINGER_S)
         finally:
@@ -550,7 +568,8 @@ def run_fleet(cfg: FleetConfig) -> FleetResult:
         navigator_history=nav_history, start_s=start_s, run_s=run_s, goals_sent=goals_sent,
         bag=cfg.bag if writer is not None else None,
         bag_counts=dict(writer.counts) if writer is not None else {}, log_dir=log_dir,
-        commands=[p.command for p in procs], return_codes=codes, cpu_run_s=cpu_run)
+        commands=[p.command for p in procs], return_codes=codes, cpu_run_s=cpu_run,
+        machine_busy=machine_busy)
 
 
 def _last_line(text: str) -> str:
@@ -655,6 +674,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='seconds after the goals before the run is stopped (120)')
     parser.add_argument('--no-compress', action='store_true', help='no zstd chunk compression')
     parser.add_argument('--logs', type=Path, help="folder for the processes' logs")
+    parser.add_argument('--png', type=Path, help='also draw the trajectories into this PNG')
     args = parser.parse_args(argv)
     if args.out.exists():
         raise ValueError(f'{args.out} exists already: choose another --out or remove it')
@@ -668,6 +688,10 @@ def main(argv: list[str] | None = None) -> int:
         total = sum(result.bag_counts.values())
         print(f'bag {result.bag}: {total} messages, {bag_size(result.bag) / 1e6:.2f} MB, '
               f'{len(result.bag_counts)} topics')
+        if args.png:
+            from gnn_rl_nav.ros.demo import plot_bag
+
+            print(f'trajectories: {plot_bag(result.bag, args.png)}')
     if not result.completed:
         print(f'logs: {result.log_dir}')
     return 0 if result.completed else 1
