@@ -265,3 +265,29 @@ def test_refine__refuses_an_unknown_backend():
     with pytest.raises(ValueError, match='backend'):
         refine(straight_path(), torch.zeros(1, 0, 2), torch.zeros(1, 0, dtype=torch.bool),
                backend='snopt')
+
+
+def test_ipopt_refiner__ctrl_c_during_a_solve_still_interrupts_the_program():
+    """CasADi swallows a KeyboardInterrupt raised inside a solve; the refiner hands it back."""
+    import subprocess
+    import sys
+
+    code = (
+        'import os, signal, threading\n'
+        'from gnn_rl_nav.eval.bench_refine import make_cases\n'
+        'from gnn_rl_nav.core.refine import IpoptRefiner, RefineSettings\n'
+        'path, points, mask, margin = make_cases(2000, 6, 0)\n'
+        'r = IpoptRefiner(path.shape[1], RefineSettings())\n'
+        'threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n'
+        'try:\n'
+        '    for i in range(2000):\n'
+        '        r.solve_batch(path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])\n'
+        'except KeyboardInterrupt:\n'
+        '    print("interrupted", i)\n'
+        '    raise SystemExit(0)\n'
+        'raise SystemExit(3)\n'
+    )
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    assert 'interrupted' in done.stdout

@@ -37,6 +37,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 import math
+import signal
+import threading
 from typing import Callable
 
 import casadi
@@ -348,6 +350,29 @@ def _select(path: torch.Tensor, path_ref: torch.Tensor, obstacles: torch.Tensor,
     return _Pairs(pts[..., 0], pts[..., 1], req_sel, active, need_sel)
 
 
+def _deferring_sigint(fn: Callable, *args, **kwargs):
+    """
+    Call ``fn`` with Ctrl-C held back until it returns, then deliver it.
+
+    CasADi polls Python's signal handlers during a solve and turns a KeyboardInterrupt into a
+    failed solve ('NonIpopt_Exception_Thrown'), so the program never sees the Ctrl-C. While the
+    solver runs, SIGINT is only recorded; afterwards it is raised again for the handler the
+    program installed (the default one raises KeyboardInterrupt, a ROS node's stops it).
+    Outside the main thread, or when the handler was not set from Python, ``fn`` runs as is.
+    """
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous is None:
+        return fn(*args, **kwargs)
+    caught: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    try:
+        return fn(*args, **kwargs)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            signal.raise_signal(signal.SIGINT)
+
+
 SolveRows = Callable[[torch.Tensor, torch.Tensor, _Pairs, int], torch.Tensor]
 
 
@@ -501,8 +526,9 @@ class IpoptRefiner:
                             np.asarray(req, dtype=float).reshape(-1)))
         lbg = np.where(np.asarray(active).reshape(-1), 0.0, -np.inf)
         try:
-            sol = self._solver(x0=np.asarray(x0, dtype=float).reshape(-1), p=p, lbg=lbg,
-                               ubg=np.inf, lbx=ref - s.max_shift, ubx=ref + s.max_shift)
+            sol = _deferring_sigint(
+                self._solver, x0=np.asarray(x0, dtype=float).reshape(-1), p=p, lbg=lbg,
+                ubg=np.inf, lbx=ref - s.max_shift, ubx=ref + s.max_shift)
             self.last_stats = self._solver.stats()
             q = np.array(sol['x'], dtype=float).reshape(self.n, 2)
         except RuntimeError:  # CasADi raises on evaluation errors: report a failed solve
