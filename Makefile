@@ -30,6 +30,8 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m gnn_rl_nav.cli bench latency --json out/bench/latency.json
 	$(PY) -m gnn_rl_nav.cli bench sim --json out/bench/sim.json
+	$(PY) -m gnn_rl_nav.cli bench ros-latency --json out/bench/ros_latency.json
+	$(PY) -m gnn_rl_nav.cli bench fleet --json out/bench/fleet.json
 
 clean:
 	rm -rf $(VENV) build install log out *.egg-info

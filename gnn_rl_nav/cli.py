@@ -7,7 +7,9 @@ Subcommands (each module parses its own arguments, imported only when used):
 * ``ship``       a run's policy into ``gnn_rl_nav/policies/`` with its model card;
 * ``eval``       the paper's protocols for one method (``gnn_rl_nav.eval.harness``);
 * ``reproduce``  Tables 2-5 and Figs. 6-8 into ``docs/results.md`` (``gnn_rl_nav.eval.report``);
-* ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput);
+* ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput),
+  ``ros-latency`` (scan-in to cmd_vel-out of a navigator process over DDS), ``fleet`` (control
+  rate of a fleet of navigator processes);
 * ``demo``       the headless fleet over real DDS (``gnn_rl_nav.ros.demo``);
 * ``record``     record a fleet run into a rosbag2 MCAP bag (``gnn_rl_nav.ros.record``).
 
@@ -25,10 +27,13 @@ COMMANDS = {
     'ship': ('gnn_rl_nav.train.ship', 'copy a trained policy into policies/ with its card'),
     'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
     'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
-    'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim'),
+    'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
     'demo': ('gnn_rl_nav.ros.demo', 'headless fleet demo over real DDS'),
     'record': ('gnn_rl_nav.ros.record', 'record a fleet run into an MCAP bag'),
 }
+
+ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.ros.bench_latency',
+               'fleet': 'gnn_rl_nav.ros.bench_fleet'}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f'gnn-rl-nav: unknown command {command!r}; choose from {", ".join(COMMANDS)}',
               file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[command][0])
+    module_name = COMMANDS[command][0]
+    if command == 'bench' and rest and rest[0] in ROS_BENCHES:  # these need rclpy
+        module_name, rest = ROS_BENCHES[rest[0]], rest[1:]
+    module = importlib.import_module(module_name)
     try:
         return int(module.main(rest) or 0)
     except (ValueError, FileNotFoundError) as exc:
