@@ -19,14 +19,11 @@ from __future__ import annotations
 
 import contextlib
 from dataclasses import dataclass, field
-import errno
-import fcntl
 import importlib.util
 import math
 import os
 from pathlib import Path
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -48,6 +45,7 @@ from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 
 from gnn_rl_nav.ros import conversions as conv
+from gnn_rl_nav.ros.record import param_text, ros_domain, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 NAVIGATOR = Path(sys.executable).parent / 'navigator'
@@ -68,57 +66,11 @@ os.environ.setdefault('ROS_LOG_DIR', tempfile.mkdtemp(prefix='gnn_rl_nav_roslog_
 
 
 # -- isolation -------------------------------------------------------------------------------
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'gnn_rl_nav_ros_domains'
-_DOMAIN_IDS = range(1, 233)  # 0 is everyone's default; 232 is the last with default ports
-
-
-def _discovery_port_free(domain_id: int) -> bool:
-    """Whether participant 0's unicast discovery port of the domain is unbound (Fast DDS)."""
-    port = 7400 + 250 * domain_id + 10
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        try:
-            sock.bind(('127.0.0.1', port))
-        except OSError as exc:
-            if exc.errno == errno.EADDRINUSE:
-                return False
-            raise
-    return True
-
-
 @contextlib.contextmanager
 def isolated_domain():
-    """Yield a domain id held for the duration of the block (a lock file per id)."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = (os.getpid() * 7919 + time.monotonic_ns() // 1000) % len(_DOMAIN_IDS)
-    for i in range(len(_DOMAIN_IDS)):
-        domain_id = _DOMAIN_IDS[(start + i) % len(_DOMAIN_IDS)]
-        handle = open(_LOCK_DIR / f'{domain_id}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            handle.close()
-            continue
-        if not _discovery_port_free(domain_id):
-            handle.close()
-            continue
-        try:
-            yield domain_id
-        finally:
-            handle.close()
-        return
-    raise RuntimeError('no free ROS domain id')
-
-
-def ros_env(domain_id: int, log_dir: Path) -> dict:
-    """Environment of a process on an isolated domain (localhost discovery, own log dir)."""
-    env = dict(os.environ)
-    for var in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS', 'ROS_DISCOVERY_SERVER',
-                'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
-        env.pop(var, None)
-    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_LOG_DIR=str(log_dir), PYTHONUNBUFFERED='1',
-               RCUTILS_LOGGING_BUFFERED_STREAM='0')
-    return env
+    """Yield a domain id held for the duration of the block (the package's lock files)."""
+    with ros_domain(os.getpid() * 7919 + time.monotonic_ns() // 1000) as domain_id:
+        yield domain_id
 
 
 def wait_until(predicate, timeout: float, what: str, poll: float = 0.01):
@@ -247,16 +199,6 @@ class ParamClient:
 
 
 # -- navigator processes ---------------------------------------------------------------------
-def _param_text(value) -> str:
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return '[' + ','.join(_param_text(float(v)) for v in value) + ']'
-    return str(value)
-
-
 class NavigatorProcess:
     """One ``navigator`` process: ``--ros-args -r __ns:=NS --params-file ... -p k:=v ...``."""
 
@@ -271,7 +213,7 @@ class NavigatorProcess:
         if params_file is not None:
             args += ['--params-file', str(params_file)]
         for key, value in params.items():
-            args += ['-p', f'{key}:={_param_text(value)}']
+            args += ['-p', f'{key}:={param_text(value)}']
         self.args = args
         with open(self.stdout_path, 'w') as out, open(self.stderr_path, 'w') as err:
             self.proc = subprocess.Popen(args, stdout=out, stderr=err, stdin=subprocess.DEVNULL,

@@ -50,9 +50,6 @@ import time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
     SetParametersResult,
 )
 import rclpy
@@ -74,6 +71,7 @@ from std_msgs.msg import String
 import yaml
 
 from gnn_rl_nav.ros.bag import BagError, BagReader, playback_qos, qos_name
+from gnn_rl_nav.ros.params import describe, ParamSpec
 
 NODE_NAME = 'fake_robot'
 MODES = ('sim', 'replay')
@@ -102,18 +100,6 @@ LDS01_RANGE = (0.12, 3.5)  # [m] LDS-01 range_min, range_max
 
 
 # -- parameters ------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: default (or the type of an array without default), text, range."""
-
-    name: str
-    default: object
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-
-
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('mode', 'sim', "'sim' (a simulated fleet) or 'replay' (a bag)", choices=MODES),
     # replay
@@ -159,23 +145,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('status_topic', STATUS_TOPIC, 'sim: topic of the world status (JSON)'),
 )
 LIVE = ('send_goals',)  # the parameters that may change while running
-
-
-def describe(spec: ParamSpec) -> ParameterDescriptor:
-    """Build a parameter's descriptor: description, range or choices."""
-    text = spec.description + (f" (one of: {', '.join(spec.choices)})" if spec.choices else '')
-    desc = ParameterDescriptor(name=spec.name, description=text,
-                               read_only=spec.name not in LIVE)
-    if spec.choices:
-        desc.additional_constraints = f"one of: {', '.join(spec.choices)}"
-    if isinstance(spec.default, float) and spec.low is not None:
-        desc.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) \
-            and spec.low is not None:
-        desc.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                           step=1)]
-    return desc
 
 
 @dataclass(frozen=True)
@@ -883,7 +852,8 @@ class FakeRobotNode(Node):
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
         for spec in PARAMETERS:
-            self.declare_parameter(spec.name, spec.default, describe(spec))
+            self.declare_parameter(spec.name, spec.default,
+                                   describe(spec, read_only=spec.name not in LIVE))
         values = {}
         for spec in PARAMETERS:
             try:

@@ -44,9 +44,6 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
     SetParametersResult,
 )
 import rclpy
@@ -83,6 +80,7 @@ from gnn_rl_nav.core.navigator import (
 from gnn_rl_nav.core.observation import build_observation, ObservationSpec, ScanStack
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
 from gnn_rl_nav.ros import conversions as conv
+from gnn_rl_nav.ros.params import describe, ParamSpec
 
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
@@ -107,18 +105,6 @@ WATCHDOG_SLACK_S = 0.002  # [s] a watchdog fires this much after its reading exp
 SPIN_WAKE_S = 0.1  # [s] longest wait of the spin loop (a stop request is seen within it)
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One ROS parameter: default, description (with units) and range or choices."""
-
-    name: str
-    default: object
-    description: str
-    low: float | None = None
-    high: float | None = None
-    choices: tuple[str, ...] = ()
 
 
 _NAV = NavigatorSettings()
@@ -162,24 +148,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'publish geometry_msgs/TwistStamped (Turtlebot3 on Jazzy); false: Twist'),
 )
 PARAMETER_NAMES = tuple(p.name for p in PARAMETERS)
-
-
-def describe(spec: ParamSpec) -> ParameterDescriptor:
-    """Build the ParameterDescriptor of one parameter (description, range, choices)."""
-    text = spec.description
-    if spec.choices:
-        text += f" (one of: {', '.join(spec.choices)})"
-    desc = ParameterDescriptor(name=spec.name, description=text)
-    if spec.choices:
-        desc.additional_constraints = f"one of: {', '.join(spec.choices)}"
-    if isinstance(spec.default, float) and spec.low is not None:
-        desc.floating_point_range = [FloatingPointRange(
-            from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
-    elif isinstance(spec.default, int) and not isinstance(spec.default, bool) \
-            and spec.low is not None:
-        desc.integer_range = [IntegerRange(
-            from_value=int(spec.low), to_value=int(spec.high), step=1)]
-    return desc
 
 
 @dataclass(frozen=True)
