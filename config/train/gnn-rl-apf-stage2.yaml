@@ -3,7 +3,7 @@
 # Every key is a TrainSettings field (gnn_rl_nav/train/ppo.py documents each one).
 method: gnn-rl-apf
 seed: 2
-init_policy: runs/gnn-rl-apf/policy_bc.pt   # the stage-1 warm start (its DAgger phase only)
+init_policy: checkpoints/gnn-rl-apf-stage1.pt   # = runs/gnn-rl-apf/policy_bc.pt, the stage-1 warm start (DAgger phase only)
 robots: [2, 4, 6, 8]
 worlds: [20, 14, 10, 8]
 curriculum_steps: 0
