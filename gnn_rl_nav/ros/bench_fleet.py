@@ -28,13 +28,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 from pathlib import Path
 import sys
 import tempfile
 
-from gnn_rl_nav.ros.record import FleetConfig, parse_params, run_fleet, shipped_policy
+from gnn_rl_nav.ros.record import (
+    FleetConfig,
+    parse_params,
+    percentile,
+    run_fleet,
+    shipped_policy,
+)
 
 TARGET_HZ = 10.0
 RATE_SLACK = 0.05  # a robot keeps the rate when it achieves >= 95 % of it
@@ -46,15 +51,6 @@ def _loadavg() -> float | None:
         return round(os.getloadavg()[0], 2)
     except OSError:
         return None
-
-
-def _percentile(values: list[float], q: float) -> float | None:
-    if not values:
-        return None
-    values = sorted(values)
-    k = (len(values) - 1) * q / 100.0
-    lo, hi = math.floor(k), math.ceil(k)
-    return round(values[lo] + (values[hi] - values[lo]) * (k - lo), 2)
 
 
 def window_stats(items: list, t_from: float, t_to: float) -> dict:
@@ -80,9 +76,9 @@ def window_stats(items: list, t_from: float, t_to: float) -> dict:
     gaps = [b - a for a, b in zip(times[:-1], times[1:], strict=True)]
     return {'ticks': ticks, 'rate_hz': round(ticks / (t1 - t0), 2) if t1 > t0 else 0.0,
             'overruns': s1['overruns'] - s0['overruns'],
-            'tick_ms_p50': _percentile(ms, 50), 'tick_ms_p99': _percentile(ms, 99),
+            'tick_ms_p50': percentile(ms, 50, 2), 'tick_ms_p99': percentile(ms, 99, 2),
             'tick_ms_max': round(max(ms), 2) if ms else None,
-            'core_ms_p50': _percentile(core, 50), 'core_ms_p99': _percentile(core, 99),
+            'core_ms_p50': percentile(core, 50, 2), 'core_ms_p99': percentile(core, 99, 2),
             'max_gap_ms': round(1e3 * max(gaps), 1) if gaps else None,
             'states': sorted({s['state'] for _, s in inside})}
 
@@ -143,8 +139,8 @@ def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
         'keeps_rate': keeps, 'rate_hz_min': min(rates, default=0.0),
         'rate_hz_mean': round(sum(rates) / len(rates), 2) if rates else 0.0,
         'overruns_total': sum(overruns), 'ticks_total': ticks,
-        'tick_ms_p50': _percentile(all_ms, 50),
-        'tick_ms_p99': _percentile(all_ms, 99),
+        'tick_ms_p50': percentile(all_ms, 50, 2),
+        'tick_ms_p99': percentile(all_ms, 99, 2),
         'tick_ms_max': round(max(all_ms), 2) if all_ms else None,
         'per_robot': per_robot, 'method': result.method, 'policy': Path(result.policy).name,
         'navigator_params': dict(navigator_params or {}),

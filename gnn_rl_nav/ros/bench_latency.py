@@ -20,14 +20,10 @@ result as JSON.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import errno
-import fcntl
 import json
 import math
 import os
 from pathlib import Path
-import socket
 import subprocess
 import sys
 import tempfile
@@ -45,36 +41,9 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.ros import conversions as conv
+from gnn_rl_nav.ros.record import ros_domain
 
 TARGET_P99_MS = 20.0
-_LOCK_DIR = Path(tempfile.gettempdir()) / 'gnn_rl_nav_ros_domains'  # shared with the tests
-
-
-@contextlib.contextmanager
-def _free_domain():
-    """Hold a ROS domain id no cooperating process uses and whose discovery port is free."""
-    _LOCK_DIR.mkdir(exist_ok=True)
-    start = (os.getpid() * 7919 + time.monotonic_ns() // 1000) % 232
-    for i in range(232):
-        domain_id = 1 + (start + i) % 232
-        handle = open(_LOCK_DIR / f'{domain_id}.lock', 'w')
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-                sock.bind(('127.0.0.1', 7400 + 250 * domain_id + 10))
-        except OSError as exc:
-            handle.close()
-            if exc.errno not in (errno.EADDRINUSE, errno.EAGAIN, errno.EACCES):
-                raise
-            continue
-        try:
-            yield domain_id
-        finally:
-            handle.close()
-        return
-    raise RuntimeError('no free ROS domain id')
-
-
 def _room_ranges(angles: np.ndarray, box=(-1.0, -0.7, 3.0, 1.2)) -> np.ndarray:
     """Ranges [m] from the origin to the inside of an axis-aligned box (xmin, ymin, xmax, ymax)."""
     c, s = np.cos(angles), np.sin(angles)
@@ -104,7 +73,8 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
     params = {'control_rate_hz': 10.0, **(params or {})}
     if policy is not None:
         params['policy'] = str(policy)
-    with _free_domain() as domain_id, tempfile.TemporaryDirectory(prefix='bench_') as tmp:
+    with ros_domain(os.getpid() * 7919 + time.monotonic_ns() // 1000) as domain_id, \
+            tempfile.TemporaryDirectory(prefix='bench_') as tmp:
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=tmp,
                    ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

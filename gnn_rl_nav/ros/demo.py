@@ -37,6 +37,7 @@ from gnn_rl_nav.ros.record import (
     FleetConfig,
     FleetResult,
     parse_params,
+    percentile,
     run_fleet,
 )
 
@@ -56,15 +57,6 @@ def world_history_from_bag(bag: Path) -> list[dict]:
         return []
     return [json.loads(deserialize_message(m.data, String).data)
             for m in reader.messages(['/fake_world/status'])]
-
-
-def _percentile(values: list[float], q: float) -> float | None:
-    if not values:
-        return None
-    values = sorted(values)
-    k = (len(values) - 1) * q / 100.0
-    lo, hi = math.floor(k), math.ceil(k)
-    return round(values[lo] + (values[hi] - values[lo]) * (k - lo), 3)
 
 
 def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
@@ -88,7 +80,7 @@ def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
         ms = [s['tick_ms'] for s in statuses if s.get('tick_ms') is not None]
         last = statuses[-1] if statuses else {}
         ticks[name] = {'ticks': last.get('ticks'), 'overruns': last.get('overruns'),
-                       'tick_ms_p50': _percentile(ms, 50), 'tick_ms_p99': _percentile(ms, 99),
+                       'tick_ms_p50': percentile(ms, 50), 'tick_ms_p99': percentile(ms, 99),
                        'tick_ms_max': last.get('tick_ms_max'),
                        'bad_messages': last.get('bad_messages')}
     times = [r['time_s'] for r in robots if r['reached'] and r['time_s'] is not None]

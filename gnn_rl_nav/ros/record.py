@@ -228,6 +228,16 @@ def shipped_policy() -> Path | None:
         return None
 
 
+def percentile(values: list[float], q: float, digits: int = 3) -> float | None:
+    """Linear-interpolated ``q``-th percentile, rounded; None for no values."""
+    if not values:
+        return None
+    values = sorted(values)
+    k = (len(values) - 1) * q / 100.0
+    lo, hi = math.floor(k), math.ceil(k)
+    return round(values[lo] + (values[hi] - values[lo]) * (k - lo), digits)
+
+
 def file_sha256(path: Path) -> str:
     digest = hashlib.sha256()
     with open(path, 'rb') as f:
