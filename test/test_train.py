@@ -145,3 +145,19 @@ def test_train_cli__missing_config_is_a_one_line_error(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert 'nope.yaml does not exist' in done.stderr and 'Traceback' not in done.stderr
+
+
+def test_fleet_env__finished_worlds_restart_with_their_first_scan_in_every_frame():
+    from gnn_rl_nav.sim.scenarios import make_scenario
+    from gnn_rl_nav.train.env import FleetEnv
+
+    env = FleetEnv(lambda w, s: make_scenario('train_open', w, 2, s, max_steps=15), 3, seed=0)
+    first_goals = env.world.goal.clone()
+    for _ in range(15):
+        info = env.step(torch.zeros(env.rows, 2))
+    assert info['world_done'].all() and info['done'].all()  # every robot timed out
+    assert not torch.equal(env.world.goal, first_goals)  # new episodes
+    assert (env.world.status == 0).all() and (env.world.steps == 0).all()
+    fresh = env.world.scan()
+    for k in range(env.spec.frames):
+        assert torch.equal(env.stack[:, :, k], fresh)

@@ -130,18 +130,15 @@ class FleetEnv:
         w = self.world
         b, n = w.batch, w.num_robots
         info = w.step(cmd.reshape(b, n, 2))
-        scan = w.scan()
-        self.stack = torch.cat((self.stack[:, :, 1:], scan[:, :, None]), dim=2)
         flat = {k: v.reshape(b * n) for k, v in info.items()}
         flat['done'] = flat['was_active'] & (w.status != 0).reshape(b * n)
         world_done = w.done()
         flat['world_done'] = world_done
-        if self.auto_reset and bool(world_done.any()):
-            self.reset_worlds(world_done.nonzero().squeeze(-1))
+        reset = world_done.nonzero().squeeze(-1) if self.auto_reset else world_done[:0]
+        if reset.numel():
+            w.reset_worlds(reset, self._new(reset.numel()))
+        scan = w.scan()  # one ray cast per step, after any reset
+        self.stack = torch.cat((self.stack[:, :, 1:], scan[:, :, None]), dim=2)
+        if reset.numel():  # a new episode starts with its first scan in every frame
+            self.stack[reset] = scan[reset][:, :, None, :].expand(-1, -1, self.spec.frames, -1)
         return flat
-
-    def reset_worlds(self, idx: torch.Tensor) -> None:
-        self.world.reset_worlds(idx, self._new(idx.numel()))
-        fresh = self.world.scan()[idx]
-        self.stack = self.stack.clone()
-        self.stack[idx] = fresh[:, :, None, :].expand(-1, -1, self.spec.frames, -1)
