@@ -156,12 +156,10 @@ class ApfController:
         :return: (B*N, 2) commands, the wall-clock time of the decision [ms] (observation ->
             command, the observation itself excluded) and the number of active robots.
         """
-        active = (env.world.status == ACTIVE).reshape(-1)
-        idx = active.nonzero().squeeze(-1)
-        cmd = torch.zeros((active.numel(), 2), dtype=env.world.dtype)
+        obs, idx, rows = env.observe_active()
+        cmd = torch.zeros((rows, 2), dtype=env.world.dtype)
         if idx.numel() == 0:
             return cmd, 0.0, 0
-        obs = env.observe().index(idx)
         t0 = time.perf_counter()
         s = self.settings
         force = apf_force(obs, s, env.spec)

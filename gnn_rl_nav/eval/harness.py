@@ -90,12 +90,10 @@ class NavigatorController:
         """
         from gnn_rl_nav.core.navigator import REFINE_FAILED_STOP
 
-        active = (env.world.status == ACTIVE).reshape(-1)
-        idx = active.nonzero().squeeze(-1)
-        cmd = torch.zeros((active.numel(), 2), dtype=env.world.dtype)
+        obs, idx, rows = env.observe_active()
+        cmd = torch.zeros((rows, 2), dtype=env.world.dtype)
         if idx.numel() == 0:
             return cmd, 0.0, 0
-        obs = env.observe().index(idx)
         t0 = time.perf_counter()
         decision = self.navigator.act(obs)
         elapsed = (time.perf_counter() - t0) * 1e3

@@ -23,7 +23,7 @@ from gnn_rl_nav.core.observation import (
     ObservationSpec,
     scan_points,
 )
-from gnn_rl_nav.sim.world import BatchedWorld, LidarSpec, RobotSpec, Scenario
+from gnn_rl_nav.sim.world import ACTIVE, BatchedWorld, LidarSpec, RobotSpec, Scenario
 
 ScenarioMaker = Callable[[int, int], Scenario]  # (worlds, seed) -> Scenario
 
@@ -120,6 +120,13 @@ class FleetEnv:
             s,
         )
 
+    def observe_active(self) -> tuple[ObservationBatch, torch.Tensor, int]:
+        """Observations of the ACTIVE robots only, their row indices and the total row count."""
+        active = (self.world.status == ACTIVE).reshape(-1)
+        idx = active.nonzero().squeeze(-1)
+        obs = self.observe().index(idx) if idx.numel() else None
+        return obs, idx, active.numel()
+
     def step(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
         """
         Apply (B*N, 2) commands; returns flat (B*N,) masks and ``world_done`` (B,).
@@ -131,7 +138,7 @@ class FleetEnv:
         b, n = w.batch, w.num_robots
         info = w.step(cmd.reshape(b, n, 2))
         flat = {k: v.reshape(b * n) for k, v in info.items()}
-        flat['done'] = flat['was_active'] & (w.status != 0).reshape(b * n)
+        flat['done'] = flat['was_active'] & (w.status != ACTIVE).reshape(b * n)
         world_done = w.done()
         flat['world_done'] = world_done
         reset = world_done.nonzero().squeeze(-1) if self.auto_reset else world_done[:0]
