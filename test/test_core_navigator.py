@@ -63,6 +63,32 @@ def test_navigator__lagrangian_keeps_d_safe_where_the_policy_path_does_not(polic
         assert torch.isfinite(d.cmd).all()
 
 
+def test_navigator__hands_the_warm_start_to_the_refinement_and_ignores_a_bad_one(policy,
+                                                                                monkeypatch):
+    import gnn_rl_nav.core.refine as rf
+
+    seen = []
+    real = rf.refine
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get('x0'))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rf, 'refine', spy)
+    obs = _obs(_pillar_scan())
+    raw = _straight(policy)
+    pts, mask = scan_points(obs.scan, policy.config.obs)
+    nav = Navigator(policy, NavigatorSettings(method='gnn-rl-apf-lagrangian'))
+    first = nav.act(obs, raw_action=raw)
+    again = nav.act(obs, raw_action=raw, warm_start=first.path)
+    assert seen[0] is None and torch.equal(seen[1], first.path)
+    assert again.status.item() == OK
+    assert path_clearance(again.path[:, 1:], pts, mask).item() >= 0.2 - 2e-3
+    for bad in (torch.full_like(first.path, math.nan), first.path[:, :2]):
+        d = nav.act(obs, raw_action=raw, warm_start=bad)
+        assert seen[-1] is None and d.status.item() == OK
+
+
 def test_navigator__apf_pushes_the_path_away_from_the_obstacle(policy):
     obs = _obs(_pillar_scan())
     raw = _straight(policy)

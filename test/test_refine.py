@@ -291,3 +291,73 @@ def test_ipopt_refiner__ctrl_c_during_a_solve_still_interrupts_the_program():
                           timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr[-2000:]
     assert 'interrupted' in done.stdout
+
+
+def test_ipopt__falls_back_to_its_verified_start_when_the_solve_gives_nothing(monkeypatch):
+    """A solve that returns no path (NaN) still yields a path keeping d_safe: the start."""
+    path, pts, mask = cluster_cases(seed=2, count=6)
+    monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
+                        lambda self, *args: np.full((self.n, 2), np.nan))
+    refiner = IpoptRefiner(5, RefineSettings())
+    res = refiner.solve_batch(path, pts, mask)
+    assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
+    assert refiner.last_stats['used'] == 'start'
+    # the start keeps the inflated clearance from every point, checked independently
+    inflation = RefineSettings().start_inflation
+    assert (path_clearance(res.path, pts) >= D_SAFE + inflation - 1e-9).all()
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refine__takes_a_warm_start_and_keeps_d_safe(backend):
+    """A feasible previous path handed in as x0 gives a feasible answer; a bad x0 is refused."""
+    path, pts, mask = cluster_cases(seed=3, count=4)
+    first = refine(path, pts, mask, backend=backend)
+    assert (first.status == REFINE_SOLVED).all()
+    again = refine(path, pts, mask, backend=backend, x0=first.path)
+    assert (again.status == REFINE_SOLVED).all() and again.feasible.all()
+    cost = ((again.path - path) ** 2).sum((-2, -1))
+    tol = 1e-6 if backend == 'ipopt' else 0.02
+    assert (cost <= ((first.path - path) ** 2).sum((-2, -1)) + tol).all()
+    with pytest.raises(ValueError, match='x0'):
+        refine(path, pts, mask, backend=backend, x0=first.path[:, :3])
+    with pytest.raises(ValueError, match='x0'):
+        refine(path, pts, mask, backend=backend, x0=torch.full_like(path, math.nan))
+
+
+def test_ipopt__uses_the_warm_start_when_it_is_the_closest_feasible_candidate(monkeypatch):
+    """With the solve disabled, the answer is the caller's x0 when no candidate is closer."""
+    path, pts, mask = cluster_cases(seed=4, count=3)
+    # nearly optimal and 15 mm clear of d_safe: more than the start inflation asks for
+    x0 = refine(path, pts, mask, settings=RefineSettings(d_safe=D_SAFE + 0.015),
+                backend='ipopt').path
+    assert (path_clearance(x0, pts) >= D_SAFE + RefineSettings().start_inflation).all()
+    monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
+                        lambda self, *args: np.full((self.n, 2), np.nan))
+    res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=x0)
+    assert (res.status == REFINE_SOLVED).all()
+    assert torch.equal(res.path, x0)
+
+
+def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():
+    from gnn_rl_nav.eval.bench_refine import make_cases
+
+    path, pts, mask, margin = make_cases(40, 6, seed=5)
+    s = RefineSettings()
+    found = 0
+    for i in range(40):
+        real = mask[i]
+        req = rf._required(pts[i:i + 1], margin[i:i + 1], s.d_safe + s.start_inflation, 5)[0]
+        start, ok = rf.feasible_start(path[i], pts[i, real], req[:, real], s)
+        if ok:
+            found += 1
+            slack = rf._slack(start[None], pts[i:i + 1], req[None], mask[i:i + 1])
+            assert float(slack.min()) >= 0.0
+            assert (start - path[i]).abs().max() <= s.max_shift
+        else:
+            assert torch.equal(start, path[i])
+    assert found >= 30  # these cases mostly leave room for one
+    ang = torch.linspace(0.0, 2.0 * math.pi, 91, dtype=torch.float64)[:-1]
+    ring = 0.15 * torch.stack((ang.cos(), ang.sin()), -1)
+    req = rf._required(ring[None], torch.zeros(1, 90, dtype=torch.float64), 0.21, 5)[0]
+    start, ok = rf.feasible_start(straight_path()[0], ring, req, s)
+    assert not ok and torch.equal(start, straight_path()[0])

@@ -114,14 +114,15 @@ class Navigator:
         self.settings = settings
 
     def refine(self, path: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
-               margin: torch.Tensor):
+               margin: torch.Tensor, warm_start: torch.Tensor | None = None):
         """Refinement (Eq. 11-15) with the current ``d_safe`` and solver; never raises."""
         from gnn_rl_nav.core.refine import refine, RefineSettings  # casadi only when needed
 
         s = self.settings
         if self._refine_settings is None or self._refine_settings.d_safe != s.d_safe:
             self._refine_settings = RefineSettings(d_safe=s.d_safe)
-        return refine(path, points, mask, margin, self._refine_settings, backend=s.refine_solver)
+        return refine(path, points, mask, margin, self._refine_settings, backend=s.refine_solver,
+                      x0=warm_start)
 
     def obstacles(self, obs: ObservationBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Scan points plus neighbour discs: points (B, M, 2), mask (B, M), margin (B, M) [m]."""
@@ -140,7 +141,8 @@ class Navigator:
         return k_policy
 
     @torch.no_grad()
-    def act(self, obs: ObservationBatch, raw_action: torch.Tensor | None = None) -> Decision:
+    def act(self, obs: ObservationBatch, raw_action: torch.Tensor | None = None,
+            warm_start: torch.Tensor | None = None) -> Decision:
         """
         Decide the command of every robot of the batch.
 
@@ -148,6 +150,9 @@ class Navigator:
             ``INVALID_INPUT``.
         :param raw_action: optional raw action to use instead of the deterministic policy
             output (the trainer passes its sampled action).
+        :param warm_start: optional (B, n, 2) robot-frame path handed to the refinement as a
+            warm start, e.g. the previous tick's path in the current frame [m]; ignored by
+            the variants without refinement and where it is not finite.
         """
         t0 = time.perf_counter()
         s = self.settings
@@ -167,7 +172,10 @@ class Navigator:
             points, mask, margin = self.obstacles(obs)
             path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift)
             if s.method == 'gnn-rl-apf-lagrangian':
-                result = self.refine(path, points, mask, margin)
+                if warm_start is not None and (warm_start.shape != path.shape
+                                               or not bool(torch.isfinite(warm_start).all())):
+                    warm_start = None
+                result = self.refine(path, points, mask, margin, warm_start)
                 path = result.path
                 failed = ~result.feasible
                 status[failed & (status == OK)] = REFINE_FAILED_STOP

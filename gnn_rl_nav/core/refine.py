@@ -16,17 +16,21 @@ paper's penalty ``f_c`` (Eq. 12) is the squared violation of these constraints; 
 Which points enter the problem: a point farther than ``max_i ||q_ref_i|| + sqrt(2) max_shift +
 r_m`` from the robot cannot be reached by any path inside the box bounds, so it is dropped; of the
 rest, the ``max_points`` nearest to the path form a pool, and each segment is constrained against
-the ``segment_points`` pool points nearest to it (``segment_points >= max_points`` gives the full
-``n x max_points`` pairs). Every result is verified against *all* real points; if a solved path
-comes too close to a point that was left out, the points are selected again around that path and
-the problem is solved once more (``max_rounds``), warm-started from it.
+the ``segment_points`` (``ipopt_segment_points`` for Ipopt) pool points nearest to it
+(``segment_points >= max_points`` gives the full ``n x max_points`` pairs). Every result is
+verified against *all* real points.
 
 Two backends solve the same problem:
 
-* ``'ipopt'`` (:class:`IpoptRefiner`): CasADi ``nlpsol('ipopt')``, one robot at a time.
+* ``'ipopt'`` (:class:`IpoptRefiner`): CasADi ``nlpsol('ipopt')``, one robot at a time, started
+  from the verified-feasible candidate path closest to Q_ref (or the caller's warm start) and
+  capped at ``ipopt_max_iter`` iterations; a result that fails the verification is backed off
+  towards that start, so every row with a feasible start is solved.
 * ``'dual'`` (:class:`DualRefiner`): the paper's alternation (Eq. 13-15) batched in torch:
   minimise the (augmented) Lagrangian over ``Q``, then ascend the multipliers ``lambda >= 0`` on
-  the constraint violations, and repeat.
+  the constraint violations, and repeat. If a solved path comes too close to a point that was
+  left out, the points are selected again around that path and the problem is solved once more
+  (``max_rounds``), warm-started from it.
 
 A failed solve never raises: it returns :data:`REFINE_FAILED` with the reference path (the caller
 then stops the robot). Malformed input (wrong shapes, NaN/inf in the path or in a real obstacle
@@ -35,7 +39,7 @@ point) is a caller bug and raises ``ValueError``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 import math
 import signal
 import threading
@@ -68,8 +72,14 @@ class RefineSettings:
         with near-duplicates); 0 disables the thinning. Every point is still verified.
     :param max_shift: box bound on ``|q_i - q_ref_i|`` per coordinate [m].
     :param feas_tol: tolerance when verifying feasibility [m].
-    :param max_rounds: solves per row (the later ones select points around the last result).
-    :param ipopt_max_iter: Ipopt iteration limit per solve.
+    :param max_rounds: dual backend: solves per row (the later ones select points around the
+        last result).
+    :param ipopt_max_iter: Ipopt iteration limit of the one solve per row (from a feasible
+        start it polishes; the best verified iterate is kept, see :class:`IpoptRefiner`).
+    :param ipopt_segment_points: pool points each segment is constrained against in the Ipopt
+        problem (its nearest to the start path).
+    :param start_inflation: a start path of the Ipopt backend keeps ``d_safe`` plus this from
+        every point, so that it lies strictly inside the feasible set [m].
     :param ipopt_tol: Ipopt's ``tol`` and ``constr_viol_tol`` (constraints are in [m]).
     :param dual_outer_iters: multiplier (lambda) ascent steps of the dual backend.
     :param dual_inner_iters: Gauss-Newton steps on the Lagrangian between two ascent steps.
@@ -89,8 +99,10 @@ class RefineSettings:
     max_shift: float = 1.0
     feas_tol: float = 1e-3
     max_rounds: int = 2
-    ipopt_max_iter: int = 100
+    ipopt_max_iter: int = 10
     ipopt_tol: float = 1e-6
+    ipopt_segment_points: int = 8
+    start_inflation: float = 0.01
     dual_outer_iters: int = 8
     dual_inner_iters: int = 3
     dual_lr: float = 1.0
@@ -102,7 +114,7 @@ class RefineSettings:
 
     def __post_init__(self):
         ints = ('max_points', 'segment_points', 'max_rounds', 'ipopt_max_iter',
-                'dual_outer_iters', 'dual_inner_iters')
+                'ipopt_segment_points', 'dual_outer_iters', 'dual_inner_iters')
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in ints:
@@ -125,6 +137,9 @@ class RefineSettings:
                              f'dual_rho ({self.dual_rho})')
         if self.select_cell < 0.0:
             raise ValueError(f'RefineSettings.select_cell must be >= 0, got {self.select_cell}')
+        if self.start_inflation < 0.0:
+            raise ValueError(f'RefineSettings.start_inflation must be >= 0, got '
+                             f'{self.start_inflation}')
         if self.dual_inflation < 0.0:
             raise ValueError(f'RefineSettings.dual_inflation must be >= 0, got '
                              f'{self.dual_inflation}')
@@ -210,6 +225,16 @@ def _check_inputs(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.T
             raise ValueError('margin must be finite and >= 0 where the mask is True')
         margin = torch.where(mask, margin, torch.zeros_like(margin))
     return path_ref, obstacles, mask, margin
+
+
+def _check_x0(x0, path_ref: torch.Tensor) -> torch.Tensor | None:
+    """Return a warm start as a tensor like ``path_ref``; raise ``ValueError`` if malformed."""
+    if x0 is None:
+        return None
+    x0 = torch.as_tensor(x0).to(path_ref)
+    if x0.shape != path_ref.shape or not bool(torch.isfinite(x0).all()):
+        raise ValueError(f'x0 must be a finite {tuple(path_ref.shape)} tensor')
+    return x0
 
 
 def _shape(x) -> str:
@@ -438,10 +463,75 @@ def _pipeline(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tenso
 # ----------------------------------------------------------------------------------------------
 # Ipopt backend
 
+# Start candidates of the Ipopt backend: Q_ref turned about the robot, its tail (after q_2)
+# turned about q_2, by these angles [rad], and Q_ref moved sideways by START_OFFSETS; each also
+# pulled towards the robot by these factors.
+START_ANGLES = tuple(math.radians(a) for a in (0, 8, -8, 16, -16, 25, -25, 35, -35, 50, -50,
+                                                70, -70, 90, -90))
+START_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)
+START_OFFSETS = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.45, -0.45, 0.6, -0.6)  # [m] sideways
+# fractions of the way from the start to an Ipopt path that failed the verification
+BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
+
+
+def _turned_and_pulled(q_ref: torch.Tensor) -> torch.Tensor:
+    """(C, n, 2) candidates from one (n, 2) reference (see START_ANGLES, START_SCALES)."""
+    ang = torch.tensor(START_ANGLES, dtype=q_ref.dtype, device=q_ref.device)
+    c, s = ang.cos(), ang.sin()
+    rot = torch.stack((torch.stack((c, -s), -1), torch.stack((s, c), -1)), -2)  # (A, 2, 2)
+    paths = [torch.einsum('aij,nj->ani', rot, q_ref)]
+    n = q_ref.shape[0]
+    if n > 2:
+        pivot = q_ref[1]
+        tail = torch.einsum('aij,nj->ani', rot, q_ref[2:] - pivot) + pivot
+        paths.append(torch.cat((q_ref[:2].expand(len(START_ANGLES), -1, -1), tail), 1))
+    # sideways: point i moves by min(1, 2 i / n) * offset across the reference's heading
+    end = q_ref[-1] / torch.linalg.vector_norm(q_ref[-1]).clamp_min(1e-9)
+    side = torch.stack((-end[1], end[0]))
+    offs = torch.tensor(START_OFFSETS, dtype=q_ref.dtype, device=q_ref.device)
+    ramp = (2.0 * torch.arange(1, n + 1, dtype=q_ref.dtype, device=q_ref.device) / n).clamp_max(
+        1.0)
+    paths.append(q_ref + offs[:, None, None] * ramp[None, :, None] * side)
+    scales = torch.tensor(START_SCALES, dtype=q_ref.dtype, device=q_ref.device)
+    return (scales[:, None, None, None] * torch.cat(paths)[None]).reshape(-1, *q_ref.shape)
+
+
+def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
+                   settings: RefineSettings, extra: torch.Tensor | None = None):
+    """
+    Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
+
+    Candidates: ``extra`` (e.g. the previous tick's solution) and Q_ref turned and pulled in
+    (:data:`START_ANGLES`, :data:`START_SCALES`; the first is Q_ref itself); those outside the
+    box ``|q - q_ref| <= max_shift`` are dropped. Each is checked against every real point.
+
+    :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
+    :param extra: optional (E, n, 2) further candidates [m].
+    :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
+    """
+    cand = _turned_and_pulled(q_ref)
+    if extra is not None:
+        cand = torch.cat((extra.to(q_ref), cand))
+    cand = cand[(cand - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
+    if points.shape[0] > 0:
+        # a point farther than the longest candidate reaches plus its clearance cannot matter
+        reach = torch.linalg.vector_norm(cand, dim=-1).max() + req.max()
+        near = torch.linalg.vector_norm(points, dim=-1) <= reach
+        points, req = points[near], req[:, near]
+    if points.shape[0] == 0:
+        return cand[0], True
+    _, wx, wy, _, _, _ = _closest(cand[..., 0], cand[..., 1], points[:, 0], points[:, 1])
+    slack = (torch.sqrt(wx * wx + wy * wy) - req).amin((-2, -1))  # (C,)
+    cost = ((cand - q_ref) ** 2).sum((-2, -1)).masked_fill(slack < 0.0, math.inf)
+    best = int(cost.argmin())
+    if not math.isfinite(float(cost[best])):
+        return q_ref, False
+    return cand[best], True
+
 
 class IpoptRefiner:
     """
-    CasADi/Ipopt solver of Eq. 11 for one robot, built once per ``(n, segment_points)``.
+    CasADi/Ipopt solver of Eq. 11 for one robot, built once per ``(n, ipopt_segment_points)``.
 
     Formulation: decision variables ``Q`` (2n), parameters ``(Q_ref, points, required
     clearances)``; the constraint of segment ``j`` and point ``p`` is
@@ -449,22 +539,31 @@ class IpoptRefiner:
     ``t = fmin(fmax(<p - a, b - a> / |b - a|^2, 0), 1)``. The squared distance is C1 in the
     segment end points (Danskin: the minimiser over ``t`` is unique), so only the second
     derivative jumps at the clamp. We constrain the distance, not its square: the gradient of
-    ``d^2`` is ``2 d``, which vanishes when the reference passes through a point, and Ipopt
-    then needs many more iterations (60 grazing scan cases, 48 points: median 26 iterations
-    with ``d``, 41 with ``d^2``, about as many failures). ``eps = 1e-12 m^2`` only guards
-    ``d = 0``. Padding slots get ``lbg = -inf``. Cost per Ipopt iteration grows with the number
-    of constraints (about 20 us each here), hence ``segment_points`` per segment rather than all
-    ``n x max_points`` pairs.
+    ``d^2`` is ``2 d``, which vanishes when the reference passes through a point. ``eps = 1e-12
+    m^2`` only guards ``d = 0``. Padding slots get ``lbg = -inf``.
 
-    Solver: Ipopt (MUMPS), ``mu_strategy adaptive`` (median 26 iterations vs 75 for the default
-    monotone strategy on those cases). ``sqpmethod`` + qpOASES was tried and is *not* used:
-    started inside an obstacle the linearised QP is infeasible; with the exact Hessian most
-    solves failed, and with a Gauss-Newton Hessian and ``elastic_mode`` it solved 4 of 40 cases
-    (p50 0.6 s; daqp 9/40, osqp 2/40) where Ipopt solved 33. Ipopt is the default and only
-    choice.
+    Each row that needs a solve goes through three steps:
 
-    Warm start: :meth:`solve` starts from ``x0`` (default Q_ref: :func:`refine` loops over
-    different robots); a second round starts from the first round's result.
+    1. *Feasible start* (:func:`feasible_start`): the candidate closest to Q_ref that keeps
+       ``d_safe + start_inflation`` from every real point (the caller's ``x0`` such as the
+       previous tick's solution, Q_ref turned and pulled in).
+    2. *Ipopt* from that start, warm-start options (``mu_init 1e-4``, bound pushes ``1e-6``),
+       on the ``ipopt_segment_points`` points nearest to each segment of the start, at most
+       ``ipopt_max_iter`` iterations. Without a feasible start it starts from Q_ref.
+    3. *Verification* against every real point: Ipopt's path if it keeps the clearance and
+       costs no more than the start; else the farthest of :data:`BACK_OFF` on the way from the
+       start to Ipopt's path that verifies (the cost is convex, so it costs no more than the
+       start); else the start itself. Only a row without a feasible start can fail.
+
+    Why this shape: an Ipopt iteration costs 0.2-0.5 ms here (MUMPS and CasADi overhead on a
+    problem of 10 variables), and from Q_ref, which passes through an obstacle, Ipopt needed a
+    median of 44 iterations (restoration phases) and failed on a quarter of the cluttered
+    cases; from a feasible start it needs about a dozen, and the verified start bounds what a
+    capped solve can lose. ``sqpmethod`` + qpOASES was tried and is *not* used: from a start
+    inside an obstacle its linearised QP is infeasible (4 of 40 cases solved).
+
+    ``last_stats`` after a solve: Ipopt's statistics plus ``'used'``: ``'ipopt'``,
+    ``'back_off'``, ``'start'`` or ``'failed'``.
     """
 
     def __init__(self, n: int, settings: RefineSettings = RefineSettings()):
@@ -472,13 +571,14 @@ class IpoptRefiner:
         Build the NLP once.
 
         :param n: path points.
-        :param settings: refinement settings (``segment_points`` fixes the problem size).
+        :param settings: refinement settings (``ipopt_segment_points`` fixes the problem size).
         """
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ValueError(f'n must be an int >= 1, got {n!r}')
         self.n = n
         self.settings = settings
-        self.k = min(settings.segment_points, settings.max_points)
+        self.k = min(settings.ipopt_segment_points, settings.max_points)
+        self._select_settings = replace(settings, segment_points=self.k)
         k = self.k
         x = casadi.SX.sym('q', 2 * n)
         q_ref = casadi.SX.sym('q_ref', 2 * n)
@@ -506,6 +606,12 @@ class IpoptRefiner:
             'ipopt.tol': settings.ipopt_tol,
             'ipopt.constr_viol_tol': settings.ipopt_tol,
             'ipopt.mu_strategy': 'adaptive',
+            # the start is (nearly always) strictly feasible: keep it where it is
+            'ipopt.mu_init': 1e-4,
+            'ipopt.warm_start_init_point': 'yes',
+            'ipopt.warm_start_bound_push': 1e-6,
+            'ipopt.warm_start_slack_bound_push': 1e-6,
+            'ipopt.warm_start_mult_bound_push': 1e-6,
         }
         self._solver = casadi.nlpsol('refine', 'ipopt', nlp, opts)
         self.last_path: np.ndarray | None = None
@@ -529,7 +635,7 @@ class IpoptRefiner:
             sol = _deferring_sigint(
                 self._solver, x0=np.asarray(x0, dtype=float).reshape(-1), p=p, lbg=lbg,
                 ubg=np.inf, lbx=ref - s.max_shift, ubx=ref + s.max_shift)
-            self.last_stats = self._solver.stats()
+            self.last_stats = dict(self._solver.stats())
             q = np.array(sol['x'], dtype=float).reshape(self.n, 2)
         except RuntimeError:  # CasADi raises on evaluation errors: report a failed solve
             self.last_stats = {'success': False, 'return_status': 'exception'}
@@ -537,18 +643,52 @@ class IpoptRefiner:
         self.last_path = q
         return q
 
-    def _solve_rows(self, q_ref: torch.Tensor, start: torch.Tensor, pairs: _Pairs,
-                    rnd: int = 0) -> torch.Tensor:
-        out = torch.empty_like(q_ref)
-        pts = torch.stack((pairs.px, pairs.py), -1).detach().cpu().double().numpy()
-        req = pairs.req.detach().cpu().double().numpy()
-        act = pairs.active.cpu().numpy()
-        ref = q_ref.detach().cpu().double().numpy()
-        x0 = start.detach().cpu().double().numpy()
+    def _solve_rows(self, q_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
+                    req: torch.Tensor, start_req: torch.Tensor,
+                    x0: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """
+        Run steps 1-3 of the class docstring for every row; return (paths, solved).
+
+        :param req: (R, n, M) clearances to verify [m]; ``start_req``: inflated ones [m].
+        :param x0: optional (R, n, 2) extra start candidates [m].
+        """
+        s = self.settings
+        out = q_ref.clone()
+        solved = torch.zeros(q_ref.shape[0], dtype=torch.bool, device=q_ref.device)
         for i in range(q_ref.shape[0]):
-            q = self.solve_pairs(ref[i], x0[i], pts[i], req[i], act[i])
-            out[i] = torch.from_numpy(q).to(out)
-        return out
+            real = mask[i]
+            pts, ref = obstacles[i, real], q_ref[i]
+            extra = None if x0 is None else x0[i:i + 1]
+            start, found = feasible_start(ref, pts, start_req[i][:, real], s, extra)
+            pairs = _select(start[None], ref[None], obstacles[i:i + 1], req[i:i + 1],
+                            mask[i:i + 1], self._select_settings, need=req[i:i + 1])
+            q = self.solve_pairs(
+                ref.detach().cpu().double().numpy(), start.detach().cpu().double().numpy(),
+                torch.stack((pairs.px, pairs.py), -1)[0].detach().cpu().double().numpy(),
+                pairs.req[0].detach().cpu().double().numpy(), pairs.active[0].cpu().numpy())
+            q = torch.from_numpy(q).to(ref)
+            tries = [q]
+            if found and bool(torch.isfinite(q).all()):
+                tries += [start + a * (q - start) for a in BACK_OFF]
+            tries = torch.stack(tries)
+            ok = torch.isfinite(tries).all(-1).all(-1)
+            tries = torch.where(ok[:, None, None], tries, ref)
+            slack = _slack(tries, obstacles[i:i + 1].expand(len(tries), -1, -1),
+                           req[i:i + 1].expand(len(tries), -1, -1),
+                           mask[i:i + 1].expand(len(tries), -1))
+            ok &= _min_slack(slack) >= -s.feas_tol
+            cost_start = ((start - ref) ** 2).sum()
+            ok[0] &= not found or bool(((q - ref) ** 2).sum() <= cost_start)
+            if bool(ok.any()):
+                first = int(ok.to(torch.int8).argmax())
+                out[i], solved[i] = tries[first], True
+                self.last_stats['used'] = 'ipopt' if first == 0 else 'back_off'
+            elif found:
+                out[i], solved[i] = start, True
+                self.last_stats['used'] = 'start'
+            else:
+                self.last_stats['used'] = 'failed'
+        return out, solved
 
     def solve_batch(self, path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
                     margin: torch.Tensor | None = None,
@@ -556,18 +696,34 @@ class IpoptRefiner:
         """
         Batched entry point (:func:`refine` with ``backend='ipopt'``): loops over the rows.
 
-        :param x0: optional (B, n, 2) initial guesses [m] (default: Q_ref).
+        :param x0: optional (B, n, 2) further start candidates, e.g. each robot's previous
+            solution moved into its current frame [m]; used only where it keeps the clearance.
         """
         path_ref, obstacles, mask, margin = _check_inputs(path_ref, obstacles, mask, margin)
         if path_ref.shape[1] != self.n:
             raise ValueError(f'this IpoptRefiner was built for n = {self.n}, got '
                              f'{path_ref.shape[1]}')
-        if x0 is not None:
-            x0 = torch.as_tensor(x0).to(path_ref)
-            if x0.shape != path_ref.shape or not bool(torch.isfinite(x0).all()):
-                raise ValueError(f'x0 must be a finite {tuple(path_ref.shape)} tensor')
-        return _pipeline(path_ref, obstacles, mask, margin, self.settings, self._solve_rows,
-                         start=x0)
+        x0 = _check_x0(x0, path_ref)
+        s = self.settings
+        bsz, n, _ = path_ref.shape
+        req = _required(obstacles, margin, s.d_safe, n)
+        clearance = _min_slack(_slack(path_ref, obstacles, req, mask))
+        path = path_ref.clone()
+        status = torch.full((bsz,), REFINE_OK_UNCHANGED, dtype=torch.int64,
+                            device=path_ref.device)
+        rows = (clearance < -s.feas_tol).nonzero().flatten()
+        if rows.numel() > 0:
+            start_req = _required(obstacles[rows], margin[rows], s.d_safe + s.start_inflation,
+                                  n)
+            q, solved = self._solve_rows(path_ref[rows], obstacles[rows], mask[rows], req[rows],
+                                         start_req, None if x0 is None else x0[rows])
+            path[rows] = q
+            clearance = clearance.clone()
+            clearance[rows] = torch.where(
+                solved, _min_slack(_slack(q, obstacles[rows], req[rows], mask[rows])),
+                clearance[rows])
+            status[rows] = torch.where(solved, REFINE_SOLVED, REFINE_FAILED)
+        return RefineResult(path, status, clearance, clearance >= -s.feas_tol)
 
     def solve(self, path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray | None = None,
               x0: np.ndarray | None = None) -> tuple[np.ndarray, int, float]:
@@ -669,7 +825,8 @@ class DualRefiner:
         self.settings = settings
 
     def solve(self, path_ref: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
-              margin: torch.Tensor | None = None) -> RefineResult:
+              margin: torch.Tensor | None = None,
+              x0: torch.Tensor | None = None) -> RefineResult:
         """
         Refine a batch of paths.
 
@@ -677,10 +834,12 @@ class DualRefiner:
         :param points: (B, M, 2) robot-frame obstacle points [m].
         :param mask: (B, M) bool, True where the point is real.
         :param margin: optional (B, M) extra clearance per point [m].
+        :param x0: optional (B, n, 2) first iterate (default Q_ref) [m].
         """
         path_ref, points, mask, margin = _check_inputs(path_ref, points, mask, margin)
         return _pipeline(path_ref, points, mask, margin, self.settings, self._solve_rows,
-                         target_extra=self.settings.dual_inflation)
+                         target_extra=self.settings.dual_inflation,
+                         start=_check_x0(x0, path_ref))
 
     def _evaluate(self, qx, qy, rx, ry, pairs: _Pairs, act, lam, rho):
         """Lagrangian value (B,), gradient (B, n, 2), GN blocks (B, n, 4, 4), violations g."""
@@ -779,7 +938,7 @@ class DualRefiner:
 
 def refine(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
            margin: torch.Tensor | None = None, settings: RefineSettings = RefineSettings(),
-           backend: str = 'dual') -> RefineResult:
+           backend: str = 'dual', x0: torch.Tensor | None = None) -> RefineResult:
     """
     Refine reference paths (Eq. 11): smallest move that keeps the required clearance.
 
@@ -790,14 +949,17 @@ def refine(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
     :param settings: refinement settings.
     :param backend: ``'dual'`` (batched torch) or ``'ipopt'`` (CasADi, loops over the rows that
         need a solve).
+    :param x0: optional (B, n, 2) warm start, e.g. each robot's previous path moved into its
+        current frame [m]: a start candidate of ``'ipopt'`` (used where it keeps the
+        clearance), the first iterate of ``'dual'``.
     :return: :class:`RefineResult`; never raises on a failed solve.
     :raises ValueError: on malformed input or an unknown backend.
     """
     if backend == 'dual':
-        return DualRefiner(settings).solve(path_ref, obstacles, mask, margin)
+        return DualRefiner(settings).solve(path_ref, obstacles, mask, margin, x0)
     if backend == 'ipopt':
         if not torch.is_tensor(path_ref) or path_ref.dim() != 3:
             raise ValueError(f'path_ref must be a (B, n, 2) tensor, got {_shape(path_ref)}')
         return _ipopt_refiner(path_ref.shape[1], settings).solve_batch(
-            path_ref, obstacles, mask, margin)
+            path_ref, obstacles, mask, margin, x0)
     raise ValueError(f"backend must be 'dual' or 'ipopt', got {backend!r}")
