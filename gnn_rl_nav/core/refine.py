@@ -470,6 +470,7 @@ START_ANGLES = tuple(math.radians(a) for a in (0, 8, -8, 16, -16, 25, -25, 35, -
                                                 70, -70, 90, -90))
 START_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)
 START_OFFSETS = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.45, -0.45, 0.6, -0.6)  # [m] sideways
+START_CHUNK = 48  # candidates checked at once, cheapest first
 # fractions of the way from the start to an Ipopt path that failed the verification
 BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 
@@ -496,6 +497,15 @@ def _turned_and_pulled(q_ref: torch.Tensor) -> torch.Tensor:
     return (scales[:, None, None, None] * torch.cat(paths)[None]).reshape(-1, *q_ref.shape)
 
 
+def _verified(paths: torch.Tensor, obstacles: torch.Tensor, req: torch.Tensor,
+              mask: torch.Tensor, feas_tol: float) -> torch.Tensor:
+    """(C,) bool: which paths (C, n, 2) of one row keep ``req`` (1, n, M) within ``feas_tol``."""
+    c = paths.shape[0]
+    slack = _slack(paths, obstacles.expand(c, -1, -1), req.expand(c, -1, -1),
+                   mask.expand(c, -1))
+    return _min_slack(slack) >= -feas_tol
+
+
 def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
                    settings: RefineSettings, extra: torch.Tensor | None = None):
     """
@@ -513,6 +523,7 @@ def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
     if extra is not None:
         cand = torch.cat((extra.to(q_ref), cand))
     cand = cand[(cand - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
+    cand = cand[((cand - q_ref) ** 2).sum((-2, -1)).argsort()]  # cheapest first
     if points.shape[0] > 0:
         # a point farther than the longest candidate reaches plus its clearance cannot matter
         reach = torch.linalg.vector_norm(cand, dim=-1).max() + req.max()
@@ -520,13 +531,12 @@ def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
         points, req = points[near], req[:, near]
     if points.shape[0] == 0:
         return cand[0], True
-    _, wx, wy, _, _, _ = _closest(cand[..., 0], cand[..., 1], points[:, 0], points[:, 1])
-    slack = (torch.sqrt(wx * wx + wy * wy) - req).amin((-2, -1))  # (C,)
-    cost = ((cand - q_ref) ** 2).sum((-2, -1)).masked_fill(slack < 0.0, math.inf)
-    best = int(cost.argmin())
-    if not math.isfinite(float(cost[best])):
-        return q_ref, False
-    return cand[best], True
+    for chunk in cand.split(START_CHUNK):  # the first feasible one is the closest
+        _, wx, wy, _, _, _ = _closest(chunk[..., 0], chunk[..., 1], points[:, 0], points[:, 1])
+        ok = (torch.sqrt(wx * wx + wy * wy) - req).amin((-2, -1)) >= 0.0  # (C,)
+        if bool(ok.any()):
+            return chunk[int(ok.to(torch.int8).argmax())], True
+    return q_ref, False
 
 
 class IpoptRefiner:
@@ -667,27 +677,21 @@ class IpoptRefiner:
                 torch.stack((pairs.px, pairs.py), -1)[0].detach().cpu().double().numpy(),
                 pairs.req[0].detach().cpu().double().numpy(), pairs.active[0].cpu().numpy())
             q = torch.from_numpy(q).to(ref)
-            tries = [q]
-            if found and bool(torch.isfinite(q).all()):
-                tries += [start + a * (q - start) for a in BACK_OFF]
-            tries = torch.stack(tries)
-            ok = torch.isfinite(tries).all(-1).all(-1)
-            tries = torch.where(ok[:, None, None], tries, ref)
-            slack = _slack(tries, obstacles[i:i + 1].expand(len(tries), -1, -1),
-                           req[i:i + 1].expand(len(tries), -1, -1),
-                           mask[i:i + 1].expand(len(tries), -1))
-            ok &= _min_slack(slack) >= -s.feas_tol
-            cost_start = ((start - ref) ** 2).sum()
-            ok[0] &= not found or bool(((q - ref) ** 2).sum() <= cost_start)
-            if bool(ok.any()):
-                first = int(ok.to(torch.int8).argmax())
-                out[i], solved[i] = tries[first], True
-                self.last_stats['used'] = 'ipopt' if first == 0 else 'back_off'
+            row = (obstacles[i:i + 1], req[i:i + 1], mask[i:i + 1], s.feas_tol)
+            finite = bool(torch.isfinite(q).all())
+            if finite and _verified(q[None], *row)[0] and (
+                    not found or bool(((q - ref) ** 2).sum() <= ((start - ref) ** 2).sum())):
+                out[i], solved[i], used = q, True, 'ipopt'
             elif found:
-                out[i], solved[i] = start, True
-                self.last_stats['used'] = 'start'
+                out[i], solved[i], used = start, True, 'start'
+                if finite:  # the farthest verified point on the way from the start to q
+                    tries = torch.stack([start + a * (q - start) for a in BACK_OFF])
+                    ok = _verified(tries, *row)
+                    if bool(ok.any()):
+                        out[i], used = tries[int(ok.to(torch.int8).argmax())], 'back_off'
             else:
-                self.last_stats['used'] = 'failed'
+                used = 'failed'
+            self.last_stats['used'] = used
         return out, solved
 
     def solve_batch(self, path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
