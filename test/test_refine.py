@@ -325,17 +325,23 @@ def test_refine__takes_a_warm_start_and_keeps_d_safe(backend):
 
 
 def test_ipopt__uses_the_warm_start_when_it_is_the_closest_feasible_candidate(monkeypatch):
-    """With the solve disabled, the answer is the caller's x0 when no candidate is closer."""
+    """
+    With the solve disabled, the answer is the caller's x0 when no candidate is closer.
+
+    x0 is the previous optimum: it touches d_safe, which the caller's start may (the turned
+    and pulled candidates must keep d_safe + start_inflation).
+    """
     path, pts, mask = cluster_cases(seed=4, count=3)
-    # nearly optimal and 15 mm clear of d_safe: more than the start inflation asks for
-    x0 = refine(path, pts, mask, settings=RefineSettings(d_safe=D_SAFE + 0.015),
-                backend='ipopt').path
-    assert (path_clearance(x0, pts) >= D_SAFE + RefineSettings().start_inflation).all()
+    x0 = refine(path, pts, mask, backend='ipopt').path
+    assert (path_clearance(x0, pts) < D_SAFE + RefineSettings().start_inflation).all()
     monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
                         lambda self, *args: np.full((self.n, 2), np.nan))
     res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=x0)
-    assert (res.status == REFINE_SOLVED).all()
+    assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
     assert torch.equal(res.path, x0)
+    # an x0 that does not keep d_safe is not a start: the answer is another candidate
+    res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=path.clone())
+    assert (res.status == REFINE_SOLVED).all() and not torch.equal(res.path, path)
 
 
 def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():

@@ -507,36 +507,56 @@ def _verified(paths: torch.Tensor, obstacles: torch.Tensor, req: torch.Tensor,
 
 
 def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
-                   settings: RefineSettings, extra: torch.Tensor | None = None):
+                   settings: RefineSettings, extra: torch.Tensor | None = None,
+                   extra_req: torch.Tensor | None = None):
     """
-    Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
+    Find the candidate path closest to Q_ref that keeps its clearance from every point, if any.
 
-    Candidates: ``extra`` (e.g. the previous tick's solution) and Q_ref turned and pulled in
-    (:data:`START_ANGLES`, :data:`START_SCALES`; the first is Q_ref itself); those outside the
-    box ``|q - q_ref| <= max_shift`` are dropped. Each is checked against every real point.
+    Candidates: ``extra`` (e.g. the previous tick's solution, which may touch ``d_safe``: it
+    must keep ``extra_req`` within ``feas_tol``) and Q_ref turned and pulled in
+    (:data:`START_ANGLES`, :data:`START_SCALES`; the first is Q_ref itself), which must keep
+    ``req``; those outside the box ``|q - q_ref| <= max_shift`` are dropped. Each is checked
+    against every real point.
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
     :param extra: optional (E, n, 2) further candidates [m].
+    :param extra_req: (n, M) clearances ``extra`` must keep (default ``req``) [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
     """
-    cand = _turned_and_pulled(q_ref)
-    if extra is not None:
-        cand = torch.cat((extra.to(q_ref), cand))
-    cand = cand[(cand - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
-    cand = cand[((cand - q_ref) ** 2).sum((-2, -1)).argsort()]  # cheapest first
+    def inside(c: torch.Tensor) -> torch.Tensor:
+        c = c[(c - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
+        return c[((c - q_ref) ** 2).sum((-2, -1)).argsort()]  # cheapest first
+
+    cand = inside(_turned_and_pulled(q_ref))
+    extra = None if extra is None else inside(extra.to(q_ref))
+    extra_req = req if extra_req is None else extra_req
     if points.shape[0] > 0:
         # a point farther than the longest candidate reaches plus its clearance cannot matter
         reach = torch.linalg.vector_norm(cand, dim=-1).max() + req.max()
+        if extra is not None and extra.shape[0] > 0:
+            reach = torch.maximum(reach, torch.linalg.vector_norm(extra, dim=-1).max()
+                                  + extra_req.max())
         near = torch.linalg.vector_norm(points, dim=-1) <= reach
-        points, req = points[near], req[:, near]
-    if points.shape[0] == 0:
-        return cand[0], True
-    for chunk in cand.split(START_CHUNK):  # the first feasible one is the closest
-        _, wx, wy, _, _, _ = _closest(chunk[..., 0], chunk[..., 1], points[:, 0], points[:, 1])
-        ok = (torch.sqrt(wx * wx + wy * wy) - req).amin((-2, -1)) >= 0.0  # (C,)
-        if bool(ok.any()):
-            return chunk[int(ok.to(torch.int8).argmax())], True
-    return q_ref, False
+        points, req, extra_req = points[near], req[:, near], extra_req[:, near]
+
+    def first_feasible(paths: torch.Tensor, clear: torch.Tensor,
+                       tol: float = 0.0) -> torch.Tensor | None:
+        if points.shape[0] == 0:
+            return paths[0] if paths.shape[0] else None
+        for chunk in paths.split(START_CHUNK):  # the first feasible one is the closest
+            _, wx, wy, _, _, _ = _closest(chunk[..., 0], chunk[..., 1], points[:, 0],
+                                          points[:, 1])
+            ok = (torch.sqrt(wx * wx + wy * wy) - clear).amin((-2, -1)) >= -tol  # (C,)
+            if bool(ok.any()):
+                return chunk[int(ok.to(torch.int8).argmax())]
+        return None
+
+    best = None if extra is None else first_feasible(extra, extra_req, settings.feas_tol)
+    if best is not None:  # only cheaper candidates can beat it
+        cand = cand[((cand - q_ref) ** 2).sum((-2, -1)) < ((best - q_ref) ** 2).sum()]
+    other = first_feasible(cand, req)
+    best = other if other is not None else best
+    return (q_ref, False) if best is None else (best, True)
 
 
 class IpoptRefiner:
@@ -555,8 +575,8 @@ class IpoptRefiner:
     Each row that needs a solve goes through three steps:
 
     1. *Feasible start* (:func:`feasible_start`): the candidate closest to Q_ref that keeps
-       ``d_safe + start_inflation`` from every real point (the caller's ``x0`` such as the
-       previous tick's solution, Q_ref turned and pulled in).
+       ``d_safe + start_inflation`` from every real point (Q_ref turned and pulled in), or
+       ``d_safe`` for the caller's ``x0`` (such as the previous tick's solution).
     2. *Ipopt* from that start, warm-start options (``mu_init 1e-4``, bound pushes ``1e-6``),
        on the ``ipopt_segment_points`` points nearest to each segment of the start, at most
        ``ipopt_max_iter`` iterations. Without a feasible start it starts from Q_ref.
@@ -669,7 +689,8 @@ class IpoptRefiner:
             real = mask[i]
             pts, ref = obstacles[i, real], q_ref[i]
             extra = None if x0 is None else x0[i:i + 1]
-            start, found = feasible_start(ref, pts, start_req[i][:, real], s, extra)
+            start, found = feasible_start(ref, pts, start_req[i][:, real], s, extra,
+                                          req[i][:, real])
             pairs = _select(start[None], ref[None], obstacles[i:i + 1], req[i:i + 1],
                             mask[i:i + 1], self._select_settings, need=req[i:i + 1])
             q = self.solve_pairs(
