@@ -324,24 +324,46 @@ def test_refine__takes_a_warm_start_and_keeps_d_safe(backend):
         refine(path, pts, mask, backend=backend, x0=torch.full_like(path, math.nan))
 
 
-def test_ipopt__uses_the_warm_start_when_it_is_the_closest_feasible_candidate(monkeypatch):
+def test_ipopt__starts_from_the_warm_start_when_it_is_closer_than_the_fresh_one(monkeypatch):
     """
-    With the solve disabled, the answer is the caller's x0 when no candidate is closer.
+    The caller's x0 (here the previous optimum, which touches d_safe) becomes Ipopt's start.
 
-    x0 is the previous optimum: it touches d_safe, which the caller's start may (the turned
-    and pulled candidates must keep d_safe + start_inflation).
+    With a stand-in solver that returns its start, the answer is x0; an x0 that does not keep
+    d_safe is never a start.
     """
     path, pts, mask = cluster_cases(seed=4, count=3)
     x0 = refine(path, pts, mask, backend='ipopt').path
     assert (path_clearance(x0, pts) < D_SAFE + RefineSettings().start_inflation).all()
-    monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
-                        lambda self, *args: np.full((self.n, 2), np.nan))
+    starts = []
+
+    def returns_its_start(self, path_ref, start, *args):
+        starts.append(torch.from_numpy(start))
+        return start
+
+    monkeypatch.setattr(IpoptRefiner, 'solve_pairs', returns_its_start)
     res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=x0)
     assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
-    assert torch.equal(res.path, x0)
-    # an x0 that does not keep d_safe is not a start: the answer is another candidate
-    res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=path.clone())
-    assert (res.status == REFINE_SOLVED).all() and not torch.equal(res.path, path)
+    assert torch.equal(res.path, x0) and torch.equal(torch.stack(starts).to(x0), x0)
+    starts.clear()
+    IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=path.clone())
+    assert all(not torch.equal(st.to(path), path[i]) for i, st in enumerate(starts))
+
+
+def test_ipopt__keeps_the_warm_start_only_when_no_fresh_start_exists(monkeypatch):
+    """A failed solve returns the fresh start, never x0; without one, x0 for this tick."""
+    path, pts, mask = cluster_cases(seed=6, count=2)
+    x0 = refine(path, pts, mask, backend='ipopt').path
+    monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
+                        lambda self, *args: np.full((self.n, 2), np.nan))
+    refiner = IpoptRefiner(5, RefineSettings())
+    res = refiner.solve_batch(path, pts, mask, x0=x0)
+    assert refiner.last_stats['used'] == 'start' and not torch.equal(res.path, x0)
+    monkeypatch.setattr(rf, 'feasible_start', lambda q_ref, *args: (q_ref, False))
+    res = refiner.solve_batch(path, pts, mask, x0=x0)
+    assert refiner.last_stats['used'] == 'warm_start' and torch.equal(res.path, x0)
+    assert (res.status == REFINE_SOLVED).all()
+    res = refiner.solve_batch(path, pts, mask)
+    assert refiner.last_stats['used'] == 'failed' and (res.status == REFINE_FAILED).all()
 
 
 def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():

@@ -151,8 +151,9 @@ class Navigator:
         :param raw_action: optional raw action to use instead of the deterministic policy
             output (the trainer passes its sampled action).
         :param warm_start: optional (B, n, 2) robot-frame path handed to the refinement as a
-            warm start, e.g. the previous tick's path in the current frame [m]; ignored by
-            the variants without refinement and where it is not finite.
+            warm start (``x0`` of :func:`~gnn_rl_nav.core.refine.refine`) [m]; ignored by the
+            variants without refinement and where it is malformed. The node passes none (see
+            :class:`~gnn_rl_nav.core.refine.IpoptRefiner`).
         """
         t0 = time.perf_counter()
         s = self.settings

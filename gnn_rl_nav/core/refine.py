@@ -507,56 +507,33 @@ def _verified(paths: torch.Tensor, obstacles: torch.Tensor, req: torch.Tensor,
 
 
 def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
-                   settings: RefineSettings, extra: torch.Tensor | None = None,
-                   extra_req: torch.Tensor | None = None):
+                   settings: RefineSettings):
     """
-    Find the candidate path closest to Q_ref that keeps its clearance from every point, if any.
+    Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
 
-    Candidates: ``extra`` (e.g. the previous tick's solution, which may touch ``d_safe``: it
-    must keep ``extra_req`` within ``feas_tol``) and Q_ref turned and pulled in
-    (:data:`START_ANGLES`, :data:`START_SCALES`; the first is Q_ref itself), which must keep
-    ``req``; those outside the box ``|q - q_ref| <= max_shift`` are dropped. Each is checked
-    against every real point.
+    Candidates: Q_ref turned and pulled in (:data:`START_ANGLES`, :data:`START_SCALES`; the
+    first is Q_ref itself), less those outside the box ``|q - q_ref| <= max_shift``; checked
+    cheapest first against every real point.
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
-    :param extra: optional (E, n, 2) further candidates [m].
-    :param extra_req: (n, M) clearances ``extra`` must keep (default ``req``) [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
     """
-    def inside(c: torch.Tensor) -> torch.Tensor:
-        c = c[(c - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
-        return c[((c - q_ref) ** 2).sum((-2, -1)).argsort()]  # cheapest first
-
-    cand = inside(_turned_and_pulled(q_ref))
-    extra = None if extra is None else inside(extra.to(q_ref))
-    extra_req = req if extra_req is None else extra_req
+    cand = _turned_and_pulled(q_ref)
+    cand = cand[(cand - q_ref).abs().amax((-2, -1)) <= settings.max_shift]
+    cand = cand[((cand - q_ref) ** 2).sum((-2, -1)).argsort()]  # cheapest first
     if points.shape[0] > 0:
         # a point farther than the longest candidate reaches plus its clearance cannot matter
         reach = torch.linalg.vector_norm(cand, dim=-1).max() + req.max()
-        if extra is not None and extra.shape[0] > 0:
-            reach = torch.maximum(reach, torch.linalg.vector_norm(extra, dim=-1).max()
-                                  + extra_req.max())
         near = torch.linalg.vector_norm(points, dim=-1) <= reach
-        points, req, extra_req = points[near], req[:, near], extra_req[:, near]
-
-    def first_feasible(paths: torch.Tensor, clear: torch.Tensor,
-                       tol: float = 0.0) -> torch.Tensor | None:
-        if points.shape[0] == 0:
-            return paths[0] if paths.shape[0] else None
-        for chunk in paths.split(START_CHUNK):  # the first feasible one is the closest
-            _, wx, wy, _, _, _ = _closest(chunk[..., 0], chunk[..., 1], points[:, 0],
-                                          points[:, 1])
-            ok = (torch.sqrt(wx * wx + wy * wy) - clear).amin((-2, -1)) >= -tol  # (C,)
-            if bool(ok.any()):
-                return chunk[int(ok.to(torch.int8).argmax())]
-        return None
-
-    best = None if extra is None else first_feasible(extra, extra_req, settings.feas_tol)
-    if best is not None:  # only cheaper candidates can beat it
-        cand = cand[((cand - q_ref) ** 2).sum((-2, -1)) < ((best - q_ref) ** 2).sum()]
-    other = first_feasible(cand, req)
-    best = other if other is not None else best
-    return (q_ref, False) if best is None else (best, True)
+        points, req = points[near], req[:, near]
+    if points.shape[0] == 0:
+        return cand[0], True
+    for chunk in cand.split(START_CHUNK):  # the first feasible one is the closest
+        _, wx, wy, _, _, _ = _closest(chunk[..., 0], chunk[..., 1], points[:, 0], points[:, 1])
+        ok = (torch.sqrt(wx * wx + wy * wy) - req).amin((-2, -1)) >= 0.0  # (C,)
+        if bool(ok.any()):
+            return chunk[int(ok.to(torch.int8).argmax())], True
+    return q_ref, False
 
 
 class IpoptRefiner:
@@ -574,16 +551,24 @@ class IpoptRefiner:
 
     Each row that needs a solve goes through three steps:
 
-    1. *Feasible start* (:func:`feasible_start`): the candidate closest to Q_ref that keeps
-       ``d_safe + start_inflation`` from every real point (Q_ref turned and pulled in), or
-       ``d_safe`` for the caller's ``x0`` (such as the previous tick's solution).
+    1. *Start*: the *fresh* start (:func:`feasible_start`), the candidate closest to Q_ref
+       that keeps ``d_safe + start_inflation`` from every real point; or the caller's ``x0``
+       (such as the previous tick's solution moved into the current frame) where it keeps
+       ``d_safe`` and is closer to Q_ref.
     2. *Ipopt* from that start, warm-start options (``mu_init 1e-4``, bound pushes ``1e-6``),
        on the ``ipopt_segment_points`` points nearest to each segment of the start, at most
        ``ipopt_max_iter`` iterations. Without a feasible start it starts from Q_ref.
     3. *Verification* against every real point: Ipopt's path if it keeps the clearance and
-       costs no more than the start; else the farthest of :data:`BACK_OFF` on the way from the
-       start to Ipopt's path that verifies (the cost is convex, so it costs no more than the
-       start); else the start itself. Only a row without a feasible start can fail.
+       costs no more than the fresh start; else the farthest of :data:`BACK_OFF` on the way
+       from the start to Ipopt's path that verifies (the cost is convex, so that costs no more
+       than the start); else the fresh start. ``x0`` itself is never returned while a fresh
+       start exists: a robot that kept its previous path whenever the capped solve did not
+       verify would stop following the policy. Without a fresh start ``x0`` is kept for the
+       tick (it keeps ``d_safe``); without either the row fails.
+
+    The navigator node passes no ``x0``: in the 4-robot DDS demo, starting from each robot's
+    previous path kept robots on their earlier side choices (one of two runs timed out with a
+    32 m path for a 9 m crossing; without it three of three runs finished in 49 s).
 
     Why this shape: an Ipopt iteration costs 0.2-0.5 ms here (MUMPS and CasADi overhead on a
     problem of 10 variables), and from Q_ref, which passes through an obstacle, Ipopt needed a
@@ -593,7 +578,7 @@ class IpoptRefiner:
     inside an obstacle its linearised QP is infeasible (4 of 40 cases solved).
 
     ``last_stats`` after a solve: Ipopt's statistics plus ``'used'``: ``'ipopt'``,
-    ``'back_off'``, ``'start'`` or ``'failed'``.
+    ``'back_off'``, ``'start'``, ``'warm_start'`` or ``'failed'``.
     """
 
     def __init__(self, n: int, settings: RefineSettings = RefineSettings()):
@@ -688,9 +673,15 @@ class IpoptRefiner:
         for i in range(q_ref.shape[0]):
             real = mask[i]
             pts, ref = obstacles[i, real], q_ref[i]
-            extra = None if x0 is None else x0[i:i + 1]
-            start, found = feasible_start(ref, pts, start_req[i][:, real], s, extra,
-                                          req[i][:, real])
+            row = (obstacles[i:i + 1], req[i:i + 1], mask[i:i + 1], s.feas_tol)
+            fresh, found = feasible_start(ref, pts, start_req[i][:, real], s)
+            warm = None
+            if x0 is not None and bool((x0[i] - ref).abs().max() <= s.max_shift) \
+                    and bool(_verified(x0[i:i + 1], *row)[0]):
+                warm = x0[i]
+            cost = {'fresh': float(((fresh - ref) ** 2).sum()) if found else math.inf,
+                    'warm': math.inf if warm is None else float(((warm - ref) ** 2).sum())}
+            start = warm if cost['warm'] < cost['fresh'] else fresh
             pairs = _select(start[None], ref[None], obstacles[i:i + 1], req[i:i + 1],
                             mask[i:i + 1], self._select_settings, need=req[i:i + 1])
             q = self.solve_pairs(
@@ -698,20 +689,21 @@ class IpoptRefiner:
                 torch.stack((pairs.px, pairs.py), -1)[0].detach().cpu().double().numpy(),
                 pairs.req[0].detach().cpu().double().numpy(), pairs.active[0].cpu().numpy())
             q = torch.from_numpy(q).to(ref)
-            row = (obstacles[i:i + 1], req[i:i + 1], mask[i:i + 1], s.feas_tol)
             finite = bool(torch.isfinite(q).all())
             if finite and _verified(q[None], *row)[0] and (
-                    not found or bool(((q - ref) ** 2).sum() <= ((start - ref) ** 2).sum())):
+                    float(((q - ref) ** 2).sum()) <= cost['fresh']):
                 out[i], solved[i], used = q, True, 'ipopt'
-            elif found:
-                out[i], solved[i], used = start, True, 'start'
-                if finite:  # the farthest verified point on the way from the start to q
+            else:  # a verified point on the way from the start to q, else the fresh start
+                used = 'failed'
+                if found:
+                    out[i], solved[i], used = fresh, True, 'start'
+                elif warm is not None:  # no fresh candidate: keep the last safe path this tick
+                    out[i], solved[i], used = warm, True, 'warm_start'
+                if finite and used != 'failed':
                     tries = torch.stack([start + a * (q - start) for a in BACK_OFF])
                     ok = _verified(tries, *row)
                     if bool(ok.any()):
                         out[i], used = tries[int(ok.to(torch.int8).argmax())], 'back_off'
-            else:
-                used = 'failed'
             self.last_stats['used'] = used
         return out, solved
 

@@ -66,7 +66,6 @@ from std_msgs.msg import String
 import torch
 
 from gnn_rl_nav.core.follower import FollowerSettings
-from gnn_rl_nav.core.geometry import robot_to_world, world_to_robot
 from gnn_rl_nav.core.navigator import (
     default_policy_file,
     INVALID_INPUT,
@@ -74,7 +73,6 @@ from gnn_rl_nav.core.navigator import (
     METHODS,
     Navigator,
     NavigatorSettings,
-    OK,
     REACHED,
     REFINE_FAILED_STOP,
     REFINE_SOLVERS,
@@ -311,8 +309,6 @@ class NavigatorNode(Node):
         self._goal_key: tuple | None = None
         self._goal_key_time = -math.inf
         self._reached: tuple[float, float] | None = None
-        # the last tick's path in the world frame (n, 2) [m]: the next refinement's warm start
-        self._last_path_world: torch.Tensor | None = None
         self._fleet: dict[str, tuple[float, conv.FleetState]] = {}
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
@@ -426,7 +422,6 @@ class NavigatorNode(Node):
             return  # the same message through the other goal subscription
         self._goal_key, self._goal_key_time = key, now
         self._goal, self._reached = goal, None
-        self._last_path_world = None
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
     def _on_fleet(self, msg: Odometry) -> None:
@@ -514,18 +509,14 @@ class NavigatorNode(Node):
                                  dtype=torch.float32).reshape(1, m, 2)
         other_vel = torch.tensor([n.velocity for n in neighbours],
                                  dtype=torch.float32).reshape(1, m, 2)
-        pose_t = torch.tensor([pose], dtype=torch.float32)
         obs = build_observation(
-            torch.from_numpy(self._scans.array)[None], pose_t,
-            torch.tensor([vel], dtype=torch.float32),
+            torch.from_numpy(self._scans.array)[None],
+            torch.tensor([pose], dtype=torch.float32), torch.tensor([vel], dtype=torch.float32),
             torch.tensor([self._goal], dtype=torch.float32), other_pos, other_vel,
             torch.ones(1, m, dtype=torch.bool), pipe.spec)
-        warm = None if self._last_path_world is None else \
-            world_to_robot(self._last_path_world, pose_t)
-        decision = pipe.navigator.act(obs, warm_start=warm)
+        decision = pipe.navigator.act(obs)
         v, w = (float(x) for x in decision.cmd[0])
         code = int(decision.status[0])
-        self._last_path_world = robot_to_world(decision.path, pose_t)[0] if code == OK else None
         self._publish_cmd(v, w, stamp)
         self._plan_pub.publish(conv.path_to_msg(
             decision.path[0].numpy(), pose, pipe.settings.world_frame, stamp))
