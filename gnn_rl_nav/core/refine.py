@@ -75,7 +75,7 @@ class RefineSettings:
     :param max_rounds: dual backend: solves per row (the later ones select points around the
         last result).
     :param ipopt_max_iter: Ipopt iteration limit of the one solve per row (from a feasible
-        start it polishes; the best verified iterate is kept, see :class:`IpoptRefiner`).
+        start it polishes; an unverified result is backed off, see :class:`IpoptRefiner`).
     :param ipopt_segment_points: pool points each segment is constrained against in the Ipopt
         problem (its nearest to the start path).
     :param start_inflation: a start path of the Ipopt backend keeps ``d_safe`` plus this from
@@ -399,28 +399,50 @@ def _deferring_sigint(fn: Callable, *args, **kwargs):
 
 
 SolveRows = Callable[[torch.Tensor, torch.Tensor, _Pairs, int], torch.Tensor]
+# (rows, req (B, n, M), slack of Q_ref (B, n, M)) -> (paths, solved, clearance) of those rows
+SolveNeeded = Callable[[torch.Tensor, torch.Tensor, torch.Tensor],
+                       tuple[torch.Tensor, torch.Tensor, torch.Tensor]]
+
+
+def _refine_needed(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
+                   margin: torch.Tensor, settings: RefineSettings,
+                   solve_needed: SolveNeeded) -> RefineResult:
+    """
+    Check Q_ref, hand the rows that violate the clearance to ``solve_needed``, assemble.
+
+    Shared by the backends: a row ``solve_needed`` reports unsolved keeps Q_ref and its
+    clearance and gets :data:`REFINE_FAILED`.
+    """
+    bsz, n, _ = path_ref.shape
+    req = _required(obstacles, margin, settings.d_safe, n)
+    slack_ref = _slack(path_ref, obstacles, req, mask)
+    clearance = _min_slack(slack_ref)
+    path = path_ref.clone()
+    status = torch.full((bsz,), REFINE_OK_UNCHANGED, dtype=torch.int64, device=path_ref.device)
+    rows = (clearance < -settings.feas_tol).nonzero().flatten()
+    if rows.numel() > 0:
+        q, solved, clearance_rows = solve_needed(rows, req, slack_ref)
+        path[rows] = torch.where(solved[:, None, None], q, path_ref[rows])
+        clearance = clearance.clone()
+        clearance[rows] = torch.where(solved, clearance_rows, clearance[rows])
+        status[rows] = torch.where(solved, REFINE_SOLVED, REFINE_FAILED)
+    return RefineResult(path, status, clearance, clearance >= -settings.feas_tol)
 
 
 def _pipeline(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
               margin: torch.Tensor, settings: RefineSettings, solve_rows: SolveRows,
               target_extra: float = 0.0, start: torch.Tensor | None = None) -> RefineResult:
     """
-    Check Q_ref, solve the rows that need it, verify, fall back (shared by the backends).
+    Solve the rows that need it in rounds, re-selecting the points around each unverified result.
 
     :param solve_rows: ``(path_ref_rows, start_rows, pairs, round) -> path_rows``; may return
         NaN.
     :param target_extra: inflation of the clearance the solver aims at [m].
     :param start: optional (B, n, 2) initial guess of the first round (default Q_ref) [m].
     """
-    bsz, n, _ = path_ref.shape
-    req = _required(obstacles, margin, settings.d_safe, n)
-    slack_ref = _slack(path_ref, obstacles, req, mask)
-    clearance = _min_slack(slack_ref)
-    need = clearance < -settings.feas_tol
-    path = path_ref.clone()
-    status = torch.full((bsz,), REFINE_OK_UNCHANGED, dtype=torch.int64, device=path_ref.device)
-    rows = need.nonzero().flatten()
-    if rows.numel() > 0:
+    n = path_ref.shape[1]
+
+    def rounds(rows: torch.Tensor, req: torch.Tensor, slack_ref: torch.Tensor):
         # the inflated target; the first segment cannot get farther than ||o||, so there the
         # target only eats up to half of the first-segment slack
         target = req if target_extra == 0.0 else _required(
@@ -430,7 +452,7 @@ def _pipeline(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tenso
         req_r, target_r = req[rows], target[rows]
         q = q_ref if start is None else start[rows]
         solved = torch.zeros(rows.numel(), dtype=torch.bool, device=path_ref.device)
-        slack_r = clearance[rows]
+        slack_r = _min_slack(slack_ref[rows])
         todo = torch.arange(rows.numel(), device=path_ref.device)
         for rnd in range(settings.max_rounds):
             # only the ranking matters for the selection: Q_ref's slack serves the first round
@@ -452,12 +474,9 @@ def _pipeline(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tenso
             todo = todo[~ok & finite]
             if todo.numel() == 0:
                 break
-        path[rows] = torch.where(solved[:, None, None], q, q_ref)
-        clearance = clearance.clone()
-        clearance[rows] = slack_r
-        status[rows] = torch.where(solved, REFINE_SOLVED, REFINE_FAILED)
-    feasible = clearance >= -settings.feas_tol
-    return RefineResult(path, status, clearance, feasible)
+        return q, solved, slack_r
+
+    return _refine_needed(path_ref, obstacles, mask, margin, settings, rounds)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -476,7 +495,7 @@ BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 
 
 def _turned_and_pulled(q_ref: torch.Tensor) -> torch.Tensor:
-    """(C, n, 2) candidates from one (n, 2) reference (see START_ANGLES, START_SCALES)."""
+    """(C, n, 2) candidates from one (n, 2) reference: START_ANGLES, _OFFSETS, _SCALES."""
     ang = torch.tensor(START_ANGLES, dtype=q_ref.dtype, device=q_ref.device)
     c, s = ang.cos(), ang.sin()
     rot = torch.stack((torch.stack((c, -s), -1), torch.stack((s, c), -1)), -2)  # (A, 2, 2)
@@ -511,9 +530,9 @@ def feasible_start(q_ref: torch.Tensor, points: torch.Tensor, req: torch.Tensor,
     """
     Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
 
-    Candidates: Q_ref turned and pulled in (:data:`START_ANGLES`, :data:`START_SCALES`; the
-    first is Q_ref itself), less those outside the box ``|q - q_ref| <= max_shift``; checked
-    cheapest first against every real point.
+    Candidates: Q_ref turned, bent, moved sideways and pulled in (:data:`START_ANGLES`,
+    :data:`START_OFFSETS`, :data:`START_SCALES`; one is Q_ref itself), less those outside the
+    box ``|q - q_ref| <= max_shift``; checked cheapest first against every real point.
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
@@ -722,25 +741,16 @@ class IpoptRefiner:
                              f'{path_ref.shape[1]}')
         x0 = _check_x0(x0, path_ref)
         s = self.settings
-        bsz, n, _ = path_ref.shape
-        req = _required(obstacles, margin, s.d_safe, n)
-        clearance = _min_slack(_slack(path_ref, obstacles, req, mask))
-        path = path_ref.clone()
-        status = torch.full((bsz,), REFINE_OK_UNCHANGED, dtype=torch.int64,
-                            device=path_ref.device)
-        rows = (clearance < -s.feas_tol).nonzero().flatten()
-        if rows.numel() > 0:
+        n = path_ref.shape[1]
+
+        def solve_needed(rows: torch.Tensor, req: torch.Tensor, _slack_ref: torch.Tensor):
             start_req = _required(obstacles[rows], margin[rows], s.d_safe + s.start_inflation,
                                   n)
             q, solved = self._solve_rows(path_ref[rows], obstacles[rows], mask[rows], req[rows],
                                          start_req, None if x0 is None else x0[rows])
-            path[rows] = q
-            clearance = clearance.clone()
-            clearance[rows] = torch.where(
-                solved, _min_slack(_slack(q, obstacles[rows], req[rows], mask[rows])),
-                clearance[rows])
-            status[rows] = torch.where(solved, REFINE_SOLVED, REFINE_FAILED)
-        return RefineResult(path, status, clearance, clearance >= -s.feas_tol)
+            return q, solved, _min_slack(_slack(q, obstacles[rows], req[rows], mask[rows]))
+
+        return _refine_needed(path_ref, obstacles, mask, margin, s, solve_needed)
 
     def solve(self, path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray | None = None,
               x0: np.ndarray | None = None) -> tuple[np.ndarray, int, float]:
