@@ -44,15 +44,16 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.record import param_text, ros_domain, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 NAVIGATOR = Path(sys.executable).parent / 'navigator'
 SHIPPED_POLICY = REPO / 'gnn_rl_nav' / 'policies' / 'gnn-rl-apf.pt'
-ROBOT_RADIUS = 0.105  # [m] burger
-MAX_LIN_VEL = 0.22  # [m/s]
-MAX_ANG_VEL = 2.84  # [rad/s]
+ROBOT_RADIUS = BURGER.radius  # [m]
+MAX_LIN_VEL = BURGER.max_lin_vel  # [m/s]
+MAX_ANG_VEL = BURGER.max_ang_vel  # [rad/s]
 # The node's default method refines with core/refine.py; until that module exists the plumbing
 # tests run the APF-only variant, and the tests of the refinement itself skip.
 HAVE_REFINE = importlib.util.find_spec('gnn_rl_nav.core.refine') is not None

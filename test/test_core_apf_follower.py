@@ -7,6 +7,7 @@ import torch
 
 from gnn_rl_nav.core.apf import apply_apf, repulsion
 from gnn_rl_nav.core.follower import follow, FollowerSettings, lookahead_point
+from gnn_rl_nav.core.robot import BURGER
 
 
 def test_apf__force_points_away_with_the_magnitude_of_eq_10():
@@ -31,8 +32,8 @@ def test_apf__disc_margin_measures_to_the_surface():
     nbr = torch.tensor([[[0.4, 0.0]]])
     k, r_safe = 0.001, 0.5
     f = repulsion(path, nbr, torch.tensor([[True]]), torch.tensor([k]), r_safe,
-                  margin=torch.tensor([[0.105]]))
-    d = 0.4 - 0.105
+                  margin=torch.tensor([[BURGER.radius]]))
+    d = 0.4 - BURGER.radius
     assert f[0, 0, 0].item() == pytest.approx(-k * (1 / d - 1 / r_safe) / d**2, rel=1e-6)
 
 
@@ -50,7 +51,7 @@ def test_apf__forces_of_several_obstacles_add_and_the_shift_is_capped():
 def test_follower__straight_path_full_speed_no_turn():
     path = torch.tensor([[[0.25 * i, 0.0] for i in range(1, 6)]])
     v, w = follow(path)[0].tolist()
-    assert v == pytest.approx(0.22) and w == pytest.approx(0.0, abs=1e-6)
+    assert v == pytest.approx(BURGER.max_lin_vel) and w == pytest.approx(0.0, abs=1e-6)
 
 
 def test_follower__target_behind_turns_in_place_within_limits():
@@ -64,7 +65,7 @@ def test_follower__target_behind_turns_in_place_within_limits():
 def test_follower__short_path_slows_down_and_empty_path_stops():
     short = torch.tensor([[[0.03 * i, 0.0] for i in range(1, 6)]])
     v, _ = follow(short)[0].tolist()
-    assert v == pytest.approx(0.22 * 0.15 / 0.3, rel=1e-5)
+    assert v == pytest.approx(BURGER.max_lin_vel * 0.15 / 0.3, rel=1e-5)
     assert follow(torch.zeros(1, 5, 2))[0].tolist() == [0.0, 0.0]
 
 

@@ -7,11 +7,11 @@ import torch
 
 from gnn_rl_nav.core.geometry import path_clearance
 from gnn_rl_nav.core.navigator import (
+    AT_GOAL,
     INVALID_INPUT,
     Navigator,
     NavigatorSettings,
     OK,
-    REACHED,
     REFINE_FAILED_STOP,
 )
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
@@ -132,7 +132,7 @@ def test_navigator__non_finite_input_gives_zero_command_not_nan(policy):
 def test_navigator__zero_command_on_arrival(policy):
     obs = _obs(torch.full((1, 180), 3.5), goal=(0.1, 0.0))
     d = Navigator(policy, NavigatorSettings(method='gnn-rl')).act(obs)
-    assert d.status.item() == REACHED and d.cmd.abs().sum().item() == 0.0
+    assert d.status.item() == AT_GOAL and d.cmd.abs().sum().item() == 0.0
 
 
 def test_navigator_settings__bad_values_are_refused_with_a_reason():

@@ -12,6 +12,7 @@ import torch
 from gnn_rl_nav.core.navigator import Decision
 from gnn_rl_nav.core.observation import ObservationBatch, ObservationSpec
 from gnn_rl_nav.core.policy import GnnPolicy
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.train.env import reward, RewardSettings
 from gnn_rl_nav.train.expert import Expert, to_raw
 from gnn_rl_nav.train.ppo import gae, TrainSettings
@@ -53,7 +54,7 @@ def test_reward__goal_term_is_eq_7_and_smoothness_is_eq_8():
     obs, dec, info, spec = _case(path, [1.0, 0.0])
     phi = torch.tensor([[0.1, -0.2]])
     st = RewardSettings(arrival_bonus=0.0)
-    r = reward(obs, dec, phi, info, st, spec, 0.105)
+    r = reward(obs, dec, phi, info, st, spec, BURGER.radius)
     r_g = (1.0 - 0.8) / 1 + (1.0 - 0.6) / 2  # Eq. 7
     r_s = -5e-4 * (0.1**2 + 0.2**2)  # Eq. 8
     assert r.item() == pytest.approx(r_g + r_s, rel=1e-5)
@@ -64,18 +65,18 @@ def test_reward__collision_and_path_through_scan_points_cost_30_each():
     st = RewardSettings(arrival_bonus=0.0, goal_weight=0.0, smooth_weight=0.0)
     phi = torch.zeros(1, 2)
     obs, dec, info, spec = _case(path, [1.0, 0.0], collided=True)
-    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == pytest.approx(-30.0)
+    assert reward(obs, dec, phi, info, st, spec, BURGER.radius).item() == pytest.approx(-30.0)
     # every beam at 0.3 m: the path (which reaches 0.4 m ahead) passes through the ring
     obs, dec, info, spec = _case(path, [1.0, 0.0], scan_value=0.3)
-    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == pytest.approx(-30.0)
+    assert reward(obs, dec, phi, info, st, spec, BURGER.radius).item() == pytest.approx(-30.0)
     obs, dec, info, spec = _case(path, [1.0, 0.0], active=False, collided=True)
-    assert reward(obs, dec, phi, info, st, spec, 0.105).item() == 0.0
+    assert reward(obs, dec, phi, info, st, spec, BURGER.radius).item() == 0.0
 
 
 def test_reward__arrival_bonus_is_a_named_extra_term():
     obs, dec, info, spec = _case([[0.1, 0.0]], [0.1, 0.0], reached=True)
     st = RewardSettings(arrival_bonus=10.0, goal_weight=0.0)
-    assert reward(obs, dec, torch.zeros(1, 1), info, st, spec, 0.105).item() == 10.0
+    assert reward(obs, dec, torch.zeros(1, 1), info, st, spec, BURGER.radius).item() == 10.0
 
 
 def test_expert__raw_actions_decode_back_to_its_path():

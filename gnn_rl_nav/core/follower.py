@@ -15,11 +15,13 @@ from dataclasses import dataclass
 
 import torch
 
+from gnn_rl_nav.core.robot import BURGER
+
 
 @dataclass(frozen=True)
 class FollowerSettings:
-    max_lin_vel: float = 0.22  # [m/s] burger; waffle pi 0.26
-    max_ang_vel: float = 2.84  # [rad/s] burger; waffle pi 1.82
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
     lookahead: float = 0.3  # [m] arc length of the pursued point
     k_heading: float = 3.0  # [1/s] heading gain
 

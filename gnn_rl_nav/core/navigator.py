@@ -24,19 +24,18 @@ from gnn_rl_nav.core.apf import apply_apf
 from gnn_rl_nav.core.follower import follow, FollowerSettings
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
 from gnn_rl_nav.core.policy import GnnPolicy
+from gnn_rl_nav.core.robot import BURGER, DECISION_TEXT, DecisionStatus, GOAL_TOLERANCE
 
 METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
 K_REP_MODES = ('policy', 'scale', 'fixed')
 REFINE_SOLVERS = ('ipopt', 'dual')
+DEFAULT_REFINE_SOLVER = 'ipopt'  # the one default of the node, the evaluation and the benches
 
-# Status codes of a decision.
-OK = 0
-REFINE_FAILED_STOP = 1
-NO_GOAL = 2
-REACHED = 3
-INVALID_INPUT = 4
-STATUS_NAMES = {OK: 'navigating', REFINE_FAILED_STOP: 'stopped: refinement infeasible',
-                NO_GOAL: 'idle: no goal', REACHED: 'reached', INVALID_INPUT: 'stopped: bad input'}
+# Status codes of a decision (gnn_rl_nav.core.robot.DecisionStatus), by the names users import.
+OK, REFINE_FAILED_STOP, NO_GOAL, AT_GOAL, INVALID_INPUT = (
+    DecisionStatus.OK, DecisionStatus.REFINE_FAILED_STOP, DecisionStatus.NO_GOAL,
+    DecisionStatus.AT_GOAL, DecisionStatus.INVALID_INPUT)
+STATUS_NAMES = DECISION_TEXT
 
 
 def default_policy_file(method: str) -> str:
@@ -53,9 +52,9 @@ class NavigatorSettings:
     k_rep: float = 1.0  # scale factor [-] (scale) or the coefficient [m^3] (fixed)
     r_safe: float = 0.5  # [m] APF safety radius R_safe (Eq. 9)
     d_safe: float = 0.2  # [m] clearance every path segment keeps after refinement (Eq. 12)
-    refine_solver: str = 'ipopt'  # one of REFINE_SOLVERS
-    robot_radius: float = 0.105  # [m] R_s; neighbours are discs of this radius
-    goal_tolerance: float = 0.2  # [m] arrival radius
+    refine_solver: str = DEFAULT_REFINE_SOLVER  # one of REFINE_SOLVERS
+    robot_radius: float = BURGER.radius  # [m] R_s; neighbours are discs of this radius
+    goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
     follower: FollowerSettings = field(default_factory=FollowerSettings)
 
@@ -184,8 +183,8 @@ class Navigator:
         stop = status == REFINE_FAILED_STOP
         cmd[stop, 0] = 0.0  # turn in place only: always collision-free for a disc robot
         reached = torch.linalg.vector_norm(obs.goal, dim=-1) < s.goal_tolerance
-        status[reached & (status == OK)] = REACHED
-        cmd[(status == REACHED) | (status == INVALID_INPUT)] = 0.0
+        status[reached & (status == OK)] = AT_GOAL
+        cmd[(status == AT_GOAL) | (status == INVALID_INPUT)] = 0.0
         return Decision(cmd=cmd, path=path, path_rl=path_rl, k_rep=k_rep, status=status,
                         raw_action=raw_action,
                         compute_ms=(time.perf_counter() - t0) * 1e3)

@@ -35,6 +35,7 @@ from torch.distributions import Normal
 
 from gnn_rl_nav.core.geometry import polar_to_path
 from gnn_rl_nav.core.observation import ObservationBatch, ObservationSpec
+from gnn_rl_nav.core.robot import BURGER
 
 FORMAT = 'gnn_rl_nav.policy/1'
 
@@ -53,8 +54,8 @@ class PolicyConfig:
     phi_max: float = math.pi / 3  # [rad] largest turn between steps (after the first)
     k_rep_max: float = 0.01  # [m^3] largest APF coefficient the policy can output
     goal_scale: float = 5.0  # [m] goal distances are clipped to this and divided by it
-    max_lin_vel: float = 0.22  # [m/s] to normalise the own-velocity input
-    max_ang_vel: float = 2.84  # [rad/s]
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s] to normalise the own-velocity input
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
     conv_channels: int = 32
     scan_features: int = 128
     gcn_features: int = 64

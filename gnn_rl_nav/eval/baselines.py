@@ -41,6 +41,7 @@ import time
 import torch
 
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.sim.world import ACTIVE
 
 BASELINES = ('orca', 'apf')
@@ -87,9 +88,9 @@ class ApfSettings:
     tangential: float = 0.6  # [-] clockwise tangent of the repulsion, times its size
     max_force: float = 5.0  # [-] cap on the repulsion's size (relative to k_att = 1)
     heading_gain: float = 4.0  # [1/s]
-    robot_radius: float = 0.105  # [m] R_s (own disc and neighbours' discs)
-    max_lin_vel: float = 0.22  # [m/s]
-    max_ang_vel: float = 2.84  # [rad/s]
+    robot_radius: float = BURGER.radius  # [m] R_s (own disc and neighbours' discs)
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
 
     def __post_init__(self) -> None:
         for name in ('k_att', 'influence', 'min_clearance', 'max_force', 'heading_gain',
@@ -185,9 +186,9 @@ class OrcaSettings:
     perturb: float = 0.05  # [m/s] random preferred-velocity perturbation (breaks symmetry)
     seed: int = 0  # of the perturbation's generator
     heading_gain: float = 10.0  # [1/s] 1/dt: turn to the ORCA heading in one step if possible
-    robot_radius: float = 0.105  # [m] R_s
-    max_lin_vel: float = 0.22  # [m/s]
-    max_ang_vel: float = 2.84  # [rad/s]
+    robot_radius: float = BURGER.radius  # [m] R_s
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
 
     def __post_init__(self) -> None:
         for name in ('neighbor_dist', 'time_horizon', 'time_horizon_obst', 'heading_gain',

@@ -97,7 +97,7 @@ def cluttered_world(neighbours: int, gen: torch.Generator, obstacles: int = 8):
         max_steps=10,
     )
     world = BatchedWorld(sc)
-    speeds = torch.rand((1, n), generator=gen) * 0.22
+    speeds = torch.rand((1, n), generator=gen) * world.robot.max_lin_vel  # [m/s]
     turns = (torch.rand((1, n), generator=gen) - 0.5) * 2.0
     world.vel = torch.stack((speeds, turns), dim=-1)
     return world

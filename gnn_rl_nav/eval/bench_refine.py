@@ -29,10 +29,11 @@ from gnn_rl_nav.core.refine import (
     REFINE_SOLVED,
     RefineSettings,
 )
+from gnn_rl_nav.core.robot import BURGER
 
 BEAMS = 180
 RANGE_MAX = 3.5  # [m]
-R_S = 0.105  # [m] robot radius
+R_S = BURGER.radius  # [m] robot radius
 
 
 def _scan(discs: np.ndarray, walls: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

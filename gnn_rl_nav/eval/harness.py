@@ -33,6 +33,7 @@ import time
 import numpy as np
 import torch
 
+from gnn_rl_nav.core.navigator import DEFAULT_REFINE_SOLVER, REFINE_SOLVERS
 from gnn_rl_nav.eval.baselines import BASELINES, make_baseline
 from gnn_rl_nav.eval.metrics import compute_metrics
 from gnn_rl_nav.sim.scenarios import make_scenario, SCENARIOS
@@ -40,8 +41,6 @@ from gnn_rl_nav.sim.world import ACTIVE
 
 ALL_METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian', *BASELINES)
 PIPELINE_METHODS = ALL_METHODS[:3]
-REFINE_SOLVERS = ('ipopt', 'dual')
-DEFAULT_REFINE_SOLVER = 'dual'  # the CLI's default: fast enough for 50-episode rows
 
 
 class UsageError(ValueError):
@@ -213,7 +212,7 @@ def run_eval(
     seed: int,
     policy: str | Path | None = None,
     batch: int | None = None,
-    refine_solver: str = 'ipopt',
+    refine_solver: str = DEFAULT_REFINE_SOLVER,
     progress: bool = True,
     record_trajectories: bool = False,
     threads: int | None = 1,

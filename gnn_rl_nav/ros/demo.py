@@ -31,6 +31,7 @@ import time
 
 import yaml
 
+from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE, RobotState
 from gnn_rl_nav.ros.record import (
     add_fleet_arguments,
     bag_size,
@@ -42,7 +43,6 @@ from gnn_rl_nav.ros.record import (
 )
 
 STOP_RESERVE_S = 12.0  # [s] of --timeout kept to stop the processes (8 s at most) and report
-STATE_CODES = {'active': 3, 'reached': 1, 'collided': 2}  # as gnn_rl_nav.sim.world (3: TIMEOUT)
 
 
 def world_history_from_bag(bag: Path) -> list[dict]:
@@ -120,14 +120,18 @@ def plot(world: dict, method: str, history: list[dict], path: Path, title: str) 
         if status.get('goals_sent_t') is not None and len(status['robots']) == n:
             positions.append(np.array([r['pose'][:2] for r in status['robots']], dtype=float))
     final = history[-1]['robots'] if history else []
-    codes = np.array([STATE_CODES.get(r['state'], 3) for r in final] or [3] * n)
+    # A robot still 'active' when the run ended timed out.
+    final_state = {'reached': RobotState.REACHED, 'collided': RobotState.COLLIDED}
+    codes = np.array([int(final_state.get(r['state'], RobotState.TIMEOUT)) for r in final]
+                     or [int(RobotState.TIMEOUT)] * n)
     trace = EpisodeTrace(
         scenario=world['name'], method=method, robots=n, episode=0,
         map_size=np.array(world['map_size'], dtype=float),
         circles=np.array(world['circles'], dtype=float).reshape(-1, 3),
         boxes=np.array(world['boxes'], dtype=float).reshape(-1, 4), start=start,
         goal=np.array([r['goal'] for r in world['robots']], dtype=float).reshape(n, 2),
-        positions=np.stack(positions), status=codes, goal_tolerance=0.2, robot_radius=0.105)
+        positions=np.stack(positions), status=codes, goal_tolerance=GOAL_TOLERANCE,
+        robot_radius=BURGER.radius)
     return plot_episode_file(trace, path, title=title)
 
 

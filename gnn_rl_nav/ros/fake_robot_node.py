@@ -70,6 +70,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 import yaml
 
+from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE
 from gnn_rl_nav.ros.bag import BagError, BagReader, playback_qos, qos_name
 from gnn_rl_nav.ros.params import describe, ParamSpec
 
@@ -139,7 +140,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('status_rate_hz', 10.0, 'sim: /fake_world/status rate [Hz]', 0.1, 100.0),
     ParamSpec('send_goals', False,
               "sim: publish every robot's goal (latched) now; settable live to start a run"),
-    ParamSpec('goal_tolerance', 0.25,
+    ParamSpec('goal_tolerance', GOAL_TOLERANCE,
               'sim: a robot within this of its goal [m] and told to stop has arrived', 0.01, 5.0),
     ParamSpec('world_frame', 'map', 'sim: frame of the goals and of the world poses'),
     ParamSpec('status_topic', STATUS_TOPIC, 'sim: topic of the world status (JSON)'),
@@ -591,7 +592,7 @@ class SimEngine:
     def __init__(self, node: Node, s: SimSettings):
         import torch
 
-        from gnn_rl_nav.sim.world import BatchedWorld, LidarSpec, RobotSpec
+        from gnn_rl_nav.sim.world import BatchedWorld, LidarSpec
 
         self._torch = torch
         torch.set_num_threads(1)
@@ -601,7 +602,7 @@ class SimEngine:
         self.exit_code = 0
         self.world_spec = load_world(s.world, s.robots, s.seed)
         spec = self.world_spec
-        self.robot_spec = RobotSpec.burger()
+        self.robot_spec = BURGER
         lidar = LidarSpec(beams=s.scan_beams, range_min=LDS01_RANGE[0], range_max=LDS01_RANGE[1],
                           noise_std=s.scan_noise_std, no_return=0.0)
         self.world = BatchedWorld(spec.scenario(), robot=self.robot_spec, lidar=lidar,

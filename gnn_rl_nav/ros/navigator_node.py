@@ -67,13 +67,13 @@ import torch
 
 from gnn_rl_nav.core.follower import FollowerSettings
 from gnn_rl_nav.core.navigator import (
+    AT_GOAL,
     default_policy_file,
     INVALID_INPUT,
     K_REP_MODES,
     METHODS,
     Navigator,
     NavigatorSettings,
-    REACHED,
     REFINE_FAILED_STOP,
     REFINE_SOLVERS,
 )
@@ -524,7 +524,7 @@ class NavigatorNode(Node):
                  'core_ms': _num(decision.compute_ms),
                  'neighbours_used': int(obs.nbr_mask.sum()),
                  'goal_distance': _num(float(torch.linalg.vector_norm(obs.goal[0])))}
-        if code == REACHED:
+        if code == AT_GOAL:
             self._reached, self._goal = self._goal, None
             return 'reached', 'within goal_tolerance of the goal', extra
         if code == REFINE_FAILED_STOP:

@@ -27,10 +27,13 @@ from typing import Callable, TypeVar
 import torch
 
 from gnn_rl_nav.core.geometry import wrap_angle
+from gnn_rl_nav.core.robot import GOAL_TOLERANCE, RobotSpec, RobotState
 from gnn_rl_nav.sim.lidar import cast_rays, make_beam_table
 
-ACTIVE, REACHED, COLLIDED, TIMEOUT = 0, 1, 2, 3
-STATUS_NAMES = ('ACTIVE', 'REACHED', 'COLLIDED', 'TIMEOUT')
+# The robot states (gnn_rl_nav.core.robot.RobotState), by the names this module's users import.
+ACTIVE, REACHED, COLLIDED, TIMEOUT = (RobotState.ACTIVE, RobotState.REACHED, RobotState.COLLIDED,
+                                      RobotState.TIMEOUT)
+STATUS_NAMES = tuple(state.name for state in RobotState)
 
 
 def _check_positive(obj: object, *names: str) -> None:
@@ -40,33 +43,6 @@ def _check_positive(obj: object, *names: str) -> None:
             raise ValueError(
                 f'{type(obj).__name__}.{name} must be a finite number > 0, got {value!r}'
             )
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """
-    A robot's disc and velocity limits (Turtlebot3 burger by default).
-
-    Linear velocity is clipped to ``[0, max_lin_vel]``: the follower never reverses
-    (``docs/design.md``), so the simulator does not model reversing either.
-    """
-
-    radius: float = 0.105  # R_s [m]
-    max_lin_vel: float = 0.22  # [m/s]
-    max_ang_vel: float = 2.84  # [rad/s]
-
-    def __post_init__(self) -> None:
-        _check_positive(self, 'radius', 'max_lin_vel', 'max_ang_vel')
-
-    @classmethod
-    def burger(cls) -> RobotSpec:
-        """Turtlebot3 burger: R_s 0.105 m, 0.22 m/s, 2.84 rad/s."""
-        return cls(radius=0.105, max_lin_vel=0.22, max_ang_vel=2.84)
-
-    @classmethod
-    def waffle(cls) -> RobotSpec:
-        """Turtlebot3 waffle pi: 281 x 306 mm footprint (radius ~0.22 m), 0.26 m/s, 1.82 rad/s."""
-        return cls(radius=0.22, max_lin_vel=0.26, max_ang_vel=1.82)
 
 
 @dataclass(frozen=True)
@@ -311,7 +287,7 @@ class BatchedWorld:
         robot: RobotSpec | None = None,
         lidar: LidarSpec | None = None,
         dt: float = 0.1,
-        goal_tolerance: float = 0.2,
+        goal_tolerance: float = GOAL_TOLERANCE,
         seed: int = 0,
         dtype: torch.dtype = torch.float32,
         threads: int | None = 1,

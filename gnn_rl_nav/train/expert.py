@@ -23,11 +23,12 @@ import torch
 from gnn_rl_nav.core.geometry import point_segment_distance, polar_to_path
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
 from gnn_rl_nav.core.policy import PolicyConfig
+from gnn_rl_nav.core.robot import BURGER
 
 
 @dataclass(frozen=True)
 class ExpertSettings:
-    robot_radius: float = 0.105  # [m] R_s
+    robot_radius: float = BURGER.radius  # [m] R_s
     static_hard: float = 0.17  # [m] a candidate closer than this to a scan point is refused
     static_soft: float = 0.40  # [m] clearance below this costs (linearly)
     robot_hard: float = 0.30  # [m] closest predicted approach to a neighbour's centre
@@ -38,7 +39,7 @@ class ExpertSettings:
     right_bias: float = 0.02  # [m] bonus for turning right when a neighbour is ahead
     headings: int = 25  # first-step directions over (-pi, pi)
     near_points: int = 40  # only the nearest scan points are checked
-    max_lin_vel: float = 0.22  # [m/s] to time the path for the neighbour prediction
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s] to time the path for the neighbour prediction
 
 
 class Expert:
