@@ -126,7 +126,9 @@ def local_graph(obs: ObservationBatch) -> tuple[torch.Tensor, torch.Tensor]:
     h = torch.cat((ego, obs.nbr), dim=1)
     mask = torch.cat((torch.ones(b, 1, dtype=torch.bool, device=h.device), obs.nbr_mask), 1)
     pos = h[..., :2]
-    dist = torch.cdist(pos, pos)  # a_ij (Section 3.2)
+    # a_ij (Section 3.2). Not torch.cdist: its ONNX form expands ||a||^2 + ||b||^2 - 2ab and
+    # loses ~1e-3 at zero distance; this form equals cdist bit for bit here and exports exactly.
+    dist = torch.linalg.vector_norm(pos[:, :, None] - pos[:, None], dim=-1)
     pair = mask[:, :, None] & mask[:, None, :]
     a_c = torch.where(pair, torch.exp(-dist), torch.zeros_like(dist))
     deg = a_c.sum(-1).clamp_min(1e-6)  # d_ii = sum_j c_ij
