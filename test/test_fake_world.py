@@ -27,7 +27,7 @@ from std_msgs.msg import String
 import yaml
 
 from gnn_rl_nav.ros import conversions as conv
-from gnn_rl_nav.ros.fake_robot_node import load_world, world_from_dict
+from gnn_rl_nav.sim.world_file import load_world, world_from_dict
 
 FAKE_ROBOT = Path(sys.executable).parent / 'fake_robot'
 START_TIMEOUT = 60.0  # [s] torch import on a busy 2-core machine

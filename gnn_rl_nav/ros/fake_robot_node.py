@@ -17,9 +17,10 @@ Two modes (parameter ``mode``):
   ``exclude_topics`` or choose ``topics``). ``wait_for_subscribers`` holds the playback until
   the named topics have readers (so nothing is lost to discovery).
 * ``sim`` closes the loop without Gazebo: one process hosts a whole fleet in a world file
-  (``config/worlds/*.yaml``, see :func:`load_world`) and integrates each robot's ``cmd_vel``
-  with the simulator's unicycle kinematics (:class:`gnn_rl_nav.sim.world.BatchedWorld`, one
-  world of N robots, stepped in wall-clock time). Each robot ``tb3_i`` has its own topics:
+  (``config/worlds/*.yaml``, see :mod:`gnn_rl_nav.sim.world_file`) and integrates each robot's
+  ``cmd_vel`` with the simulator's unicycle kinematics
+  (:class:`gnn_rl_nav.sim.world.BatchedWorld`, one world of N robots, stepped in wall-clock
+  time). Each robot ``tb3_i`` has its own topics:
   ``/tb3_i/cmd_vel`` in (TwistStamped, or Twist when ``cmd_vel_stamped`` is false; the last
   command holds, as on a Turtlebot3), ``/tb3_i/odom`` out (Odometry in the robot's odom frame,
   whose origin is its start pose, reliable, 20 Hz) and ``/tb3_i/scan`` out (LDS-01 style
@@ -42,7 +43,6 @@ from array import array
 from dataclasses import dataclass
 import json
 import math
-from pathlib import Path
 import sys
 import threading
 import time
@@ -68,11 +68,11 @@ from rclpy.qos import (
 )
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
-import yaml
 
 from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE
 from gnn_rl_nav.ros.bag import BagError, BagReader, playback_qos, qos_name
 from gnn_rl_nav.ros.params import describe, ParamSpec
+from gnn_rl_nav.sim.world_file import load_world
 
 NODE_NAME = 'fake_robot'
 MODES = ('sim', 'replay')
@@ -94,7 +94,6 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 QUIET_PUB = PublisherEventCallbacks(use_default_callbacks=False)
 QUIET_SUB = SubscriptionEventCallbacks(use_default_callbacks=False)
 
-FAR_AWAY = 1.0e6  # [m] the simulator's own goal: the node judges arrivals itself
 STOPPED = 1e-3  # [m/s], [rad/s] a command this small is a stop
 MAX_STEP_S = 0.1  # [s] longest physics step (a stalled process slows the world down)
 LDS01_RANGE = (0.12, 3.5)  # [m] LDS-01 range_min, range_max
@@ -248,179 +247,6 @@ def settings_from_values(values: dict) -> ReplaySettings | SimSettings:
         status_rate_hz=float(values['status_rate_hz']), send_goals=bool(values['send_goals']),
         goal_tolerance=float(values['goal_tolerance']),
         world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'])
-
-
-# -- world files -----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class WorldSpec:
-    """
-    A world for the fake fleet: the map [0, W] x [0, H] with walls, obstacles, robots.
-
-    :ivar circles: (x, y, r) [m]. :ivar boxes: (xmin, ymin, xmax, ymax) [m].
-    :ivar starts: (x, y, yaw) [m, m, rad] per robot. :ivar goals: (x, y) [m] per robot.
-    """
-
-    name: str
-    map_size: tuple[float, float]
-    names: tuple[str, ...]
-    starts: tuple[tuple[float, float, float], ...]
-    goals: tuple[tuple[float, float], ...]
-    circles: tuple[tuple[float, float, float], ...] = ()
-    boxes: tuple[tuple[float, float, float, float], ...] = ()
-    source: str = ''
-
-    @property
-    def robots(self) -> int:
-        return len(self.names)
-
-    def to_dict(self) -> dict:
-        """JSON-able form (for metrics and bag metadata)."""
-        return {'name': self.name, 'map_size': list(self.map_size), 'robots': [
-            {'name': n, 'start': list(s), 'goal': list(g)}
-            for n, s, g in zip(self.names, self.starts, self.goals, strict=True)],
-            'circles': [list(c) for c in self.circles], 'boxes': [list(b) for b in self.boxes]}
-
-    def scenario(self):
-        """One-world :class:`gnn_rl_nav.sim.world.Scenario`; the goals are placed far away."""
-        import torch
-
-        from gnn_rl_nav.sim.world import Scenario
-
-        n, c, k = self.robots, len(self.circles), len(self.boxes)
-        return Scenario(
-            name=self.name, map_size=torch.tensor([self.map_size], dtype=torch.float32),
-            start=torch.tensor([self.starts], dtype=torch.float32).reshape(1, n, 3),
-            goal=torch.full((1, n, 2), FAR_AWAY),
-            circles=torch.tensor(self.circles, dtype=torch.float32).reshape(1, c, 3),
-            circle_mask=torch.ones(1, c, dtype=torch.bool),
-            boxes=torch.tensor(self.boxes, dtype=torch.float32).reshape(1, k, 4),
-            box_mask=torch.ones(1, k, dtype=torch.bool), max_steps=2 ** 62)
-
-
-_SCENARIO_KEYS = {'scenario', 'robots', 'seed', 'overrides', 'namespace', 'name'}
-_EXPLICIT_KEYS = {'map_size', 'obstacles', 'robots', 'namespace', 'name'}
-
-
-def world_file(world: str) -> Path:
-    """
-    Resolve a world: an existing file, or the name of a file in ``config/worlds/``.
-
-    :raises ValueError: when neither exists (listing the shipped worlds).
-    """
-    path = Path(world).expanduser()
-    if path.is_file():
-        return path
-    from gnn_rl_nav.resources import config_path
-
-    name = world[:-5] if world.endswith('.yaml') else world
-    try:
-        return config_path(f'worlds/{name}.yaml')
-    except FileNotFoundError:
-        try:
-            shipped = sorted(p.stem for p in config_path('worlds').glob('*.yaml'))
-        except FileNotFoundError:
-            shipped = []
-        raise ValueError(f'world {world!r}: no such file, and no config/worlds/{name}.yaml '
-                         f"(shipped worlds: {', '.join(shipped) or 'none'})") from None
-
-
-def _floats(value, n: int, where: str) -> tuple[float, ...]:
-    if not (isinstance(value, (list, tuple)) and len(value) == n and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value)):
-        raise ValueError(f'{where} must be a list of {n} numbers, got {value!r}')
-    return tuple(float(v) for v in value)
-
-
-def world_from_dict(data: dict, where: str = 'world', robots: int | None = None,
-                    seed: int | None = None) -> WorldSpec:
-    """
-    Build a world from a world file's mapping (see the comments of ``config/worlds/*.yaml``).
-
-    Either ``scenario`` (a simulator scenario, ``robots``, ``seed``, ``overrides``) or
-    ``map_size`` with ``obstacles`` (``circles``: [x, y, r], ``boxes``: [xmin, ymin, xmax,
-    ymax]) and ``robots`` (a list of ``{start: [x, y, yaw], goal: [x, y]}``); ``namespace`` is
-    the robots' name pattern (default ``tb3_{i}``).
-
-    :param robots: replaces the robot count of a scenario world (or keeps the first robots of
-        an explicit one).
-    :param seed: replaces a scenario world's seed.
-    :raises ValueError: naming the key that is wrong.
-    """
-    if not isinstance(data, dict):
-        raise ValueError(f'{where}: a world file is a mapping, got {type(data).__name__}')
-    keys = _SCENARIO_KEYS if 'scenario' in data else _EXPLICIT_KEYS
-    unknown = sorted(set(data) - keys)
-    if unknown:
-        raise ValueError(f'{where}: unknown key(s) {unknown}; valid keys: {sorted(keys)}')
-    pattern = str(data.get('namespace', 'tb3_{i}'))
-    name = str(data.get('name', where))
-    if 'scenario' in data:
-        from gnn_rl_nav.sim.scenarios import make_scenario
-
-        overrides = data.get('overrides') or {}
-        if not isinstance(overrides, dict):
-            raise ValueError(f'{where}: overrides must be a mapping of scenario keys')
-        count = robots if robots is not None else data.get('robots')
-        sc = make_scenario(str(data['scenario']), 1, robots=count,
-                           seed=int(seed if seed is not None else data.get('seed', 0)),
-                           **overrides)
-        circles = tuple(tuple(round(v, 6) for v in c) for c, m in
-                        zip(sc.circles[0].tolist(), sc.circle_mask[0].tolist(), strict=True) if m)
-        boxes = tuple(tuple(round(v, 6) for v in b) for b, m in
-                      zip(sc.boxes[0].tolist(), sc.box_mask[0].tolist(), strict=True) if m)
-        starts = tuple((round(x, 6), round(y, 6), round(math.remainder(yaw, 2 * math.pi), 6))
-                       for x, y, yaw in sc.start[0].tolist())
-        goals = tuple((round(x, 6), round(y, 6)) for x, y in sc.goal[0].tolist())
-        size = tuple(round(v, 6) for v in sc.map_size[0].tolist())
-    else:
-        if 'map_size' not in data or 'robots' not in data:
-            raise ValueError(f'{where}: a world needs either scenario, or map_size and robots')
-        size = _floats(data['map_size'], 2, f'{where}.map_size')
-        if not (size[0] > 0 and size[1] > 0):
-            raise ValueError(f'{where}.map_size must be > 0 [m], got {list(size)}')
-        obstacles = data.get('obstacles') or {}
-        bad = sorted(set(obstacles) - {'circles', 'boxes'})
-        if bad:
-            raise ValueError(f'{where}.obstacles: unknown key(s) {bad} (circles, boxes)')
-        circles = tuple(_floats(c, 3, f'{where}.obstacles.circles[{i}]')
-                        for i, c in enumerate(obstacles.get('circles') or []))
-        boxes = tuple(_floats(b, 4, f'{where}.obstacles.boxes[{i}]')
-                      for i, b in enumerate(obstacles.get('boxes') or []))
-        entries = data['robots']
-        if not isinstance(entries, list) or not entries:
-            raise ValueError(f'{where}.robots must be a list of {{start, goal}} mappings')
-        if robots is not None:
-            if robots > len(entries):
-                raise ValueError(f'{where} has {len(entries)} robots, {robots} asked for')
-            entries = entries[:robots]
-        starts, goals = [], []
-        for i, r in enumerate(entries):
-            if not isinstance(r, dict) or set(r) - {'start', 'goal'}:
-                raise ValueError(f'{where}.robots[{i}] must be {{start: [x, y, yaw], goal: '
-                                 f'[x, y]}}, got {r!r}')
-            starts.append(_floats(r.get('start'), 3, f'{where}.robots[{i}].start'))
-            goals.append(_floats(r.get('goal'), 2, f'{where}.robots[{i}].goal'))
-        starts, goals = tuple(starts), tuple(goals)
-    try:
-        names = tuple(pattern.format(i=i) for i in range(len(starts)))
-    except (KeyError, IndexError, ValueError) as exc:
-        raise ValueError(f"{where}.namespace {pattern!r} must use '{{i}}' ({exc})") from None
-    if len(set(names)) != len(names):
-        raise ValueError(f'{where}.namespace {pattern!r} gives the robots the same name')
-    return WorldSpec(name, size, names, starts, goals, circles, boxes, where)
-
-
-def load_world(world: str, robots: int | None = None, seed: int | None = None) -> WorldSpec:
-    """Read a world file (a path, or a name in ``config/worlds/``); see :func:`world_from_dict`."""
-    path = world_file(world)
-    try:
-        data = yaml.safe_load(path.read_text(encoding='utf-8'))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f'{path}: unreadable world file ({exc})') from None
-    if isinstance(data, dict):
-        data.setdefault('name', path.stem)
-    return world_from_dict(data, str(path), robots, seed)
 
 
 def odom_pose(start: tuple[float, float, float], pose) -> tuple[float, float, float]:

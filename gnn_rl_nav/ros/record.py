@@ -460,7 +460,7 @@ def run_fleet(cfg: FleetConfig) -> FleetResult:
     :raises FileNotFoundError: no policy given and none shipped.
     """
     from gnn_rl_nav.resources import config_path
-    from gnn_rl_nav.ros.fake_robot_node import load_world
+    from gnn_rl_nav.sim.world_file import load_world
 
     spec = load_world(cfg.world, cfg.robots, cfg.seed)
     method = cfg.method or default_method()
