@@ -11,33 +11,9 @@ behind it. Batched over robots; never reverses.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
-from gnn_rl_nav.core.robot import BURGER
-
-
-@dataclass(frozen=True)
-class FollowerSettings:
-    max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
-    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
-    lookahead: float = 0.3  # [m] arc length of the pursued point
-    k_heading: float = 3.0  # [1/s] heading gain
-
-    def __post_init__(self) -> None:
-        for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading'):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise ValueError(f'follower {name} must be > 0, got {value}')
-
-    @classmethod
-    def burger(cls) -> 'FollowerSettings':
-        return cls()
-
-    @classmethod
-    def waffle(cls) -> 'FollowerSettings':
-        return cls(max_lin_vel=0.26, max_ang_vel=1.82)
+from gnn_rl_nav.core.settings import FollowerSettings  # noqa: F401 - defined there
 
 
 def lookahead_point(path: torch.Tensor, lookahead: float) -> tuple[torch.Tensor, torch.Tensor]:

@@ -14,70 +14,31 @@ node for its one robot (B = 1).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from pathlib import Path
 import time
 
 import torch
 
 from gnn_rl_nav.core.apf import apply_apf
-from gnn_rl_nav.core.follower import follow, FollowerSettings
+from gnn_rl_nav.core.follower import follow
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
 from gnn_rl_nav.core.policy import GnnPolicy
-from gnn_rl_nav.core.robot import BURGER, DECISION_TEXT, DecisionStatus, GOAL_TOLERANCE
-
-METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
-K_REP_MODES = ('policy', 'scale', 'fixed')
-REFINE_SOLVERS = ('ipopt', 'dual')
-DEFAULT_REFINE_SOLVER = 'ipopt'  # the one default of the node, the evaluation and the benches
-
-# Status codes of a decision (gnn_rl_nav.core.robot.DecisionStatus), by the names users import.
-OK, REFINE_FAILED_STOP, NO_GOAL, AT_GOAL, INVALID_INPUT = (
-    DecisionStatus.OK, DecisionStatus.REFINE_FAILED_STOP, DecisionStatus.NO_GOAL,
-    DecisionStatus.AT_GOAL, DecisionStatus.INVALID_INPUT)
-STATUS_NAMES = DECISION_TEXT
-
-
-def default_policy_file(method: str) -> str:
-    """Shipped policy for a method: ``gnn-rl`` has its own, the APF variants share one."""
-    return 'gnn-rl.pt' if method == 'gnn-rl' else 'gnn-rl-apf.pt'
-
-
-@dataclass(frozen=True)
-class NavigatorSettings:
-    """Pipeline settings; every field is also a ROS parameter of the navigator node."""
-
-    method: str = 'gnn-rl-apf-lagrangian'  # one of METHODS
-    k_rep_mode: str = 'policy'  # policy: the policy's k_rep; scale: times k_rep; fixed: k_rep
-    k_rep: float = 1.0  # scale factor [-] (scale) or the coefficient [m^3] (fixed)
-    r_safe: float = 0.5  # [m] APF safety radius R_safe (Eq. 9)
-    d_safe: float = 0.2  # [m] clearance every path segment keeps after refinement (Eq. 12)
-    refine_solver: str = DEFAULT_REFINE_SOLVER  # one of REFINE_SOLVERS
-    robot_radius: float = BURGER.radius  # [m] R_s; neighbours are discs of this radius
-    goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
-    apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
-    follower: FollowerSettings = field(default_factory=FollowerSettings)
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(f'method must be one of {METHODS}, got {self.method!r}')
-        if self.k_rep_mode not in K_REP_MODES:
-            raise ValueError(f'k_rep_mode must be one of {K_REP_MODES}, got {self.k_rep_mode!r}')
-        if self.refine_solver not in REFINE_SOLVERS:
-            raise ValueError(
-                f'refine_solver must be one of {REFINE_SOLVERS}, got {self.refine_solver!r}')
-        checks = (('k_rep', self.k_rep >= 0, '>= 0'), ('r_safe', self.r_safe > 0, '> 0 [m]'),
-                  ('d_safe', self.d_safe > 0, '> 0 [m]'),
-                  ('robot_radius', self.robot_radius > 0, '> 0 [m]'),
-                  ('goal_tolerance', self.goal_tolerance > 0, '> 0 [m]'),
-                  ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'))
-        for name, ok, need in checks:
-            if not ok:
-                raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')
-
-    def with_changes(self, **changes) -> 'NavigatorSettings':
-        """Return a validated copy with some fields changed (ValueError leaves self as is)."""
-        return replace(self, **changes)
+from gnn_rl_nav.core.settings import (  # noqa: F401 - also imported from here by callers
+    AT_GOAL,
+    default_policy_file,
+    DEFAULT_REFINE_SOLVER,
+    FollowerSettings,
+    INVALID_INPUT,
+    K_REP_MODES,
+    METHODS,
+    NavigatorSettings,
+    NO_GOAL,
+    OK,
+    REFINE_FAILED_STOP,
+    REFINE_SOLVERS,
+    STATUS_NAMES,
+)
 
 
 @dataclass

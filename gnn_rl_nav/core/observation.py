@@ -15,6 +15,10 @@ The policy sees, for each robot (Section 4.1 (1)):
 Turtlebot3 fleet meets: LDS-01 (360 beams over [0, 2*pi), 0.0 where nothing returns), LDS-02
 (varying beam count, NaN for empty bins), Gazebo and RPLIDAR (inf for no return; RPLIDAR drivers
 may publish a negative ``angle_increment``, i.e. angles reversed).
+
+:class:`ObservationSpec`, :func:`adapt_scan` and :class:`ScanStack` are numpy only and work
+without torch (the robot's torch-free install, :mod:`gnn_rl_nav.core.runtime`); the batched
+tensor builders below them need torch.
 """
 
 from __future__ import annotations
@@ -23,9 +27,13 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-import torch
 
-from gnn_rl_nav.core.geometry import rotate_vectors, world_to_robot
+try:
+    import torch
+
+    from gnn_rl_nav.core.geometry import rotate_vectors, world_to_robot
+except ImportError:  # the robot's torch-free install: only the numpy part above is usable
+    torch = None
 
 
 @dataclass(frozen=True)

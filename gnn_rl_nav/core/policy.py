@@ -25,7 +25,7 @@ samples; :meth:`GnnPolicy.decode` maps it deterministically to ``rho_i = rho_max
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 import math
 from pathlib import Path
 
@@ -35,49 +35,11 @@ from torch.distributions import Normal
 
 from gnn_rl_nav.core.geometry import polar_to_path
 from gnn_rl_nav.core.observation import ObservationBatch, ObservationSpec
-from gnn_rl_nav.core.robot import BURGER
-
-FORMAT = 'gnn_rl_nav.policy/1'
-
-
-class PolicyFileError(ValueError):
-    """A policy file that is missing, unreadable or does not match what the caller expects."""
-
-
-@dataclass(frozen=True)
-class PolicyConfig:
-    """Constructor arguments of :class:`GnnPolicy`; saved with the weights."""
-
-    obs: ObservationSpec = field(default_factory=ObservationSpec)
-    path_points: int = 5  # n
-    rho_max: float = 0.25  # [m] longest step between path points
-    phi_max: float = math.pi / 3  # [rad] largest turn between steps (after the first)
-    k_rep_max: float = 0.01  # [m^3] largest APF coefficient the policy can output
-    goal_scale: float = 5.0  # [m] goal distances are clipped to this and divided by it
-    max_lin_vel: float = BURGER.max_lin_vel  # [m/s] to normalise the own-velocity input
-    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
-    conv_channels: int = 32
-    scan_features: int = 128
-    gcn_features: int = 64
-    hidden: int = 256
-    log_std_init: float = -0.5
-
-    def __post_init__(self) -> None:
-        if isinstance(self.obs, dict):
-            object.__setattr__(self, 'obs', ObservationSpec(**self.obs))
-        if self.path_points < 1:
-            raise ValueError(f'path_points must be >= 1, got {self.path_points}')
-        for name in ('rho_max', 'phi_max', 'k_rep_max', 'goal_scale', 'max_lin_vel',
-                     'max_ang_vel'):
-            if not getattr(self, name) > 0:
-                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
-
-    @property
-    def action_dim(self) -> int:
-        return 2 * self.path_points + 1
-
-    def to_dict(self) -> dict:
-        return asdict(self)
+from gnn_rl_nav.core.settings import POLICY_FORMAT as FORMAT  # noqa: F401 - also imported from here by callers
+from gnn_rl_nav.core.settings import (
+    PolicyConfig,
+    PolicyFileError,
+)
 
 
 class ScanEncoder(nn.Module):

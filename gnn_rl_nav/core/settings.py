@@ -1,0 +1,141 @@
+"""
+What a navigator is configured with, and what a policy file promises: pure Python, no torch.
+
+* :class:`FollowerSettings` and :class:`NavigatorSettings` (every field is a ROS parameter of
+  the navigator node), the method, ``k_rep`` mode and refinement backend names, the shipped
+  policy of each method, and the decision status codes by the names the callers import;
+* :class:`PolicyConfig` (the constructor arguments of
+  :class:`~gnn_rl_nav.core.policy.GnnPolicy`, saved in every policy file, ``.pt`` and
+  ``.onnx``) and :class:`PolicyFileError`.
+
+The torch pipeline (:mod:`gnn_rl_nav.core.navigator`, :mod:`gnn_rl_nav.core.policy`) and the
+torch-free one of the robot (:mod:`gnn_rl_nav.core.runtime`) share these definitions; the old
+import paths (``core.navigator``, ``core.follower``, ``core.policy``) still name them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+import math
+
+from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.robot import BURGER, DECISION_TEXT, DecisionStatus, GOAL_TOLERANCE
+
+
+@dataclass(frozen=True)
+class FollowerSettings:
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
+    lookahead: float = 0.3  # [m] arc length of the pursued point
+    k_heading: float = 3.0  # [1/s] heading gain
+
+    def __post_init__(self) -> None:
+        for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise ValueError(f'follower {name} must be > 0, got {value}')
+
+    @classmethod
+    def burger(cls) -> 'FollowerSettings':
+        return cls()
+
+    @classmethod
+    def waffle(cls) -> 'FollowerSettings':
+        return cls(max_lin_vel=0.26, max_ang_vel=1.82)
+
+
+METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
+K_REP_MODES = ('policy', 'scale', 'fixed')
+REFINE_SOLVERS = ('ipopt', 'dual')
+DEFAULT_REFINE_SOLVER = 'ipopt'  # the one default of the node, the evaluation and the benches
+
+# Status codes of a decision (gnn_rl_nav.core.robot.DecisionStatus), by the names users import.
+OK, REFINE_FAILED_STOP, NO_GOAL, AT_GOAL, INVALID_INPUT = (
+    DecisionStatus.OK, DecisionStatus.REFINE_FAILED_STOP, DecisionStatus.NO_GOAL,
+    DecisionStatus.AT_GOAL, DecisionStatus.INVALID_INPUT)
+STATUS_NAMES = DECISION_TEXT
+
+
+def default_policy_file(method: str) -> str:
+    """Shipped policy for a method: ``gnn-rl`` has its own, the APF variants share one."""
+    return 'gnn-rl.pt' if method == 'gnn-rl' else 'gnn-rl-apf.pt'
+
+
+@dataclass(frozen=True)
+class NavigatorSettings:
+    """Pipeline settings; every field is also a ROS parameter of the navigator node."""
+
+    method: str = 'gnn-rl-apf-lagrangian'  # one of METHODS
+    k_rep_mode: str = 'policy'  # policy: the policy's k_rep; scale: times k_rep; fixed: k_rep
+    k_rep: float = 1.0  # scale factor [-] (scale) or the coefficient [m^3] (fixed)
+    r_safe: float = 0.5  # [m] APF safety radius R_safe (Eq. 9)
+    d_safe: float = 0.2  # [m] clearance every path segment keeps after refinement (Eq. 12)
+    refine_solver: str = DEFAULT_REFINE_SOLVER  # one of REFINE_SOLVERS
+    robot_radius: float = BURGER.radius  # [m] R_s; neighbours are discs of this radius
+    goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
+    apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
+    follower: FollowerSettings = field(default_factory=FollowerSettings)
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f'method must be one of {METHODS}, got {self.method!r}')
+        if self.k_rep_mode not in K_REP_MODES:
+            raise ValueError(f'k_rep_mode must be one of {K_REP_MODES}, got {self.k_rep_mode!r}')
+        if self.refine_solver not in REFINE_SOLVERS:
+            raise ValueError(
+                f'refine_solver must be one of {REFINE_SOLVERS}, got {self.refine_solver!r}')
+        checks = (('k_rep', self.k_rep >= 0, '>= 0'), ('r_safe', self.r_safe > 0, '> 0 [m]'),
+                  ('d_safe', self.d_safe > 0, '> 0 [m]'),
+                  ('robot_radius', self.robot_radius > 0, '> 0 [m]'),
+                  ('goal_tolerance', self.goal_tolerance > 0, '> 0 [m]'),
+                  ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'))
+        for name, ok, need in checks:
+            if not ok:
+                raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')
+
+    def with_changes(self, **changes) -> 'NavigatorSettings':
+        """Return a validated copy with some fields changed (ValueError leaves self as is)."""
+        return replace(self, **changes)
+
+
+POLICY_FORMAT = 'gnn_rl_nav.policy/1'  # the .pt files (torch.save of a dict)
+
+
+class PolicyFileError(ValueError):
+    """A policy file that is missing, unreadable or does not match what the caller expects."""
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    """Constructor arguments of :class:`GnnPolicy`; saved with the weights."""
+
+    obs: ObservationSpec = field(default_factory=ObservationSpec)
+    path_points: int = 5  # n
+    rho_max: float = 0.25  # [m] longest step between path points
+    phi_max: float = math.pi / 3  # [rad] largest turn between steps (after the first)
+    k_rep_max: float = 0.01  # [m^3] largest APF coefficient the policy can output
+    goal_scale: float = 5.0  # [m] goal distances are clipped to this and divided by it
+    max_lin_vel: float = BURGER.max_lin_vel  # [m/s] to normalise the own-velocity input
+    max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
+    conv_channels: int = 32
+    scan_features: int = 128
+    gcn_features: int = 64
+    hidden: int = 256
+    log_std_init: float = -0.5
+
+    def __post_init__(self) -> None:
+        if isinstance(self.obs, dict):
+            object.__setattr__(self, 'obs', ObservationSpec(**self.obs))
+        if self.path_points < 1:
+            raise ValueError(f'path_points must be >= 1, got {self.path_points}')
+        for name in ('rho_max', 'phi_max', 'k_rep_max', 'goal_scale', 'max_lin_vel',
+                     'max_ang_vel'):
+            if not getattr(self, name) > 0:
+                raise ValueError(f'{name} must be > 0, got {getattr(self, name)}')
+
+    @property
+    def action_dim(self) -> int:
+        return 2 * self.path_points + 1
+
+    def to_dict(self) -> dict:
+        return asdict(self)
