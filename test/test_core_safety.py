@@ -1,0 +1,161 @@
+"""ROS-free safety checks: scan memory and blind sensor, fleet-state filter, goals, odometry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from gnn_rl_nav.core.fleet_filter import Claim, FleetFilter, FleetFilterSettings, phantom_mask
+from gnn_rl_nav.core.goal_check import (
+    check_goal,
+    OdometryCheck,
+    OdometryLimits,
+    ProgressMonitor,
+)
+from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.robot import BURGER
+from gnn_rl_nav.core.scan_memory import ScanMemory, ScanMemorySettings
+
+SPEC = ObservationSpec()
+EMPTY = np.full(SPEC.beams, SPEC.range_max, dtype=np.float32)
+
+
+def wall_ahead(distance: float) -> np.ndarray:
+    """Beams of a robot facing a wall ``distance`` [m] ahead (beams within +-60 deg)."""
+    ang = SPEC.beam_angles()
+    r = np.where(np.cos(ang) > 0.5, distance / np.maximum(np.cos(ang), 1e-9), SPEC.range_max)
+    return np.minimum(r, SPEC.range_max).astype(np.float32)
+
+
+# -- scan memory and the blind sensor ---------------------------------------------------------
+def test_scan_memory__every_return_lost_after_a_near_wall_is_a_fault_until_returns_come_back():
+    mem = ScanMemory(SPEC)
+    assert not mem.observe(wall_ahead(0.65), (0.0, 0.0, 0.0), 0.0).fault
+    check = mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.2)
+    assert check.fault and '0.65' in check.reason
+    assert mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.4).fault  # latched while it stays blind
+    assert mem.observe(EMPTY, (0.0, 0.0, 0.0), 10.0).fault  # even once the memory aged out
+    assert not mem.observe(wall_ahead(0.65), (0.0, 0.0, 0.0), 10.2).fault
+
+
+def test_scan_memory__empty_room_and_returns_leaving_the_range_are_not_faults():
+    mem = ScanMemory(SPEC)
+    for i in range(10):  # the middle of an empty 15 m room
+        assert not mem.observe(EMPTY, (0.02 * i, 0.0, 0.0), 0.2 * i).fault
+    far = wall_ahead(SPEC.range_max - 0.05)  # a wall at the edge of the reach, driving away
+    assert not mem.observe(far, (2.0, 0.0, 0.0), 3.0).fault
+    assert not mem.observe(EMPTY, (1.95, 0.0, 0.0), 3.2).fault
+
+
+def test_scan_memory__fills_no_return_beams_with_remembered_points_in_the_odometry_frame():
+    mem = ScanMemory(SPEC, ScanMemorySettings(memory_s=3.0))
+    mem.observe(wall_ahead(1.0), (0.0, 0.0, 0.0), 0.0)
+    # 0.3 m closer and turned a quarter left: the wall is now 0.7 m along beam -90 deg.
+    filled, n = mem.fill(EMPTY, (0.3, 0.0, math.pi / 2), 0.5)
+    k = 3 * SPEC.beams // 4
+    assert n > 0 and filled[k] == pytest.approx(0.7, abs=0.01)
+    assert filled[0] == SPEC.range_max  # nothing remembered straight ahead now
+    with_return = EMPTY.copy()
+    with_return[k] = 0.5  # beams with a return keep it
+    assert mem.fill(with_return, (0.3, 0.0, math.pi / 2), 0.5)[0][k] == 0.5
+    assert mem.fill(EMPTY, (0.3, 0.0, math.pi / 2), 3.5)[1] == 0  # aged out
+
+
+def test_scan_memory__a_newer_return_beyond_a_point_clears_it_and_no_return_does_not():
+    mem = ScanMemory(SPEC)
+    mem.observe(wall_ahead(1.0), (0.0, 0.0, 0.0), 0.0)
+    mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.2)  # no return: clears nothing
+    assert mem.fill(EMPTY, (0.0, 0.0, 0.0), 0.3)[0][0] == pytest.approx(1.0, abs=1e-3)
+    mem.observe(wall_ahead(2.0), (0.0, 0.0, 0.0), 0.4)  # the obstacle moved away
+    assert mem.fill(EMPTY, (0.0, 0.0, 0.0), 0.5)[0][0] == pytest.approx(2.0, abs=1e-3)
+
+
+# -- fleet filter -----------------------------------------------------------------------------
+def claim(name, x, y=0.0, stamp=0.0):
+    return Claim(name, stamp, (x, y, 0.0), (0.0, 0.0), 0.0)
+
+
+def test_fleet_filter__refuses_stale_future_fast_and_jumping_claims():
+    f = FleetFilter('me', FleetFilterSettings(timeout_s=1.0, future_s=0.25, max_rate_hz=20.0,
+                                              max_speed=0.6))
+    f.set_own_position((0.0, 0.0))
+    assert f.offer(claim('me', 1.0, stamp=10.0), 10.0) == 'own_name'
+    assert f.offer(claim('a', 1.0, stamp=8.5), 10.0) == 'stale'
+    assert f.offer(claim('a', 1.0, stamp=10.5), 10.0) == 'future'
+    assert f.offer(claim('a', 1.0, stamp=10.0), 10.0) == ''
+    assert f.offer(claim('a', 1.0, stamp=10.01), 10.01) == 'rate'
+    assert f.offer(claim('a', 1.5, stamp=10.1), 10.1) == 'jump'  # 5 m/s
+    assert f.offer(claim('a', 1.05, stamp=10.1), 10.1) == ''
+    assert [c.name for c in f.neighbours((0.0, 0.0), 10.2)] == ['a']
+    assert f.neighbours((0.0, 0.0), 11.5) == []  # gone stale
+
+
+def test_fleet_filter__a_flood_of_names_neither_grows_it_nor_crowds_out_the_nearest():
+    f = FleetFilter('me', FleetFilterSettings(max_names=32, comm_radius=3.5, keep_radius=5.0))
+    f.set_own_position((0.0, 0.0))
+    assert f.offer(claim('real', 1.5, stamp=0.0), 0.0) == ''
+    rng = np.random.default_rng(0)
+    for i in range(5000):
+        r = rng.uniform(2.0, 20.0)
+        f.offer(claim(f'flood{i}', r, stamp=0.0), 0.0)
+    assert len(f) <= 32
+    assert f.neighbours((0.0, 0.0), 0.1)[0].name == 'real'
+
+
+def test_fleet_filter__a_large_fleet_keeps_its_nearest_within_comm_radius():
+    f = FleetFilter('me', FleetFilterSettings(max_names=64, comm_radius=3.5, keep_radius=5.0))
+    f.set_own_position((0.0, 0.0))
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-20.0, 20.0, size=(1000, 2))
+    for i, (x, y) in enumerate(xy):
+        f.offer(claim(f'r{i}', x, y), 0.0)
+    dist = np.hypot(xy[:, 0], xy[:, 1])
+    want = [f'r{i}' for i in np.argsort(dist) if dist[i] <= 3.5]
+    assert want and [c.name for c in f.neighbours((0.0, 0.0), 0.0)] == want
+
+
+def test_phantom_mask__clear_line_of_sight_without_a_return_is_a_phantom_occluded_is_not():
+    beams = EMPTY.copy()
+    phantom = np.array([[0.4, 0.0]])
+    assert phantom_mask(phantom, beams, BURGER.radius, SPEC.range_min, SPEC.range_max).all()
+    seen = beams.copy()
+    seen[[179, 0, 1]] = 0.3  # the neighbour's near side
+    assert not phantom_mask(phantom, seen, BURGER.radius, SPEC.range_min, SPEC.range_max).any()
+    through = beams.copy()
+    through[np.r_[172:180, 0:9]] = 1.0  # the beams reach a wall behind where it claims to be
+    assert phantom_mask(phantom, through, BURGER.radius, SPEC.range_min, SPEC.range_max).all()
+    far = np.array([[2.0, 0.0]])
+    wall = beams.copy()
+    wall[[178, 179, 0, 1, 2]] = 1.0  # a wall in front of a neighbour 2 m away: occluded
+    assert not phantom_mask(far, wall, BURGER.radius, SPEC.range_min, SPEC.range_max).any()
+    out_of_reach = np.array([[3.45, 0.0]])
+    assert not phantom_mask(out_of_reach, beams, BURGER.radius, SPEC.range_min,
+                            SPEC.range_max).any()
+
+
+# -- goals and odometry -----------------------------------------------------------------------
+def test_check_goal__refuses_a_goal_beyond_max_goal_distance():
+    assert check_goal((3.0, 4.0), (0.0, 0.0, 0.0), 50.0) == ''
+    assert 'max_goal_distance' in check_goal((1e6, 0.0), (0.0, 0.0, 0.0), 50.0)
+    assert check_goal((60.0, 0.0), (20.0, 0.0, 0.0), 50.0) == ''
+    assert check_goal((math.nan, 0.0), None, 50.0)
+
+
+def test_progress_monitor__says_stuck_after_the_timeout_without_progress():
+    mon = ProgressMonitor(stuck_timeout_s=5.0, progress_m=0.1)
+    mon.reset(0.0)
+    for t in range(5):
+        assert mon.update(3.0 - 0.2 * t, float(t)) == ''
+    assert mon.update(2.2, 8.9) == ''
+    assert 'no progress' in mon.update(2.21, 9.1)
+    mon.reset(10.0)
+    assert mon.update(2.2, 10.0) == ''
+
+
+def test_odometry_check__a_jump_stops_until_odometry_is_back_near_the_trusted_pose():
+    odo = OdometryCheck(OdometryLimits(BURGER.max_lin_vel, BURGER.max_ang_vel))
+    assert odo.update((0.0, 0.0, 0.0), 0.0) == ''
+    assert odo.update((0.01, 0.0, 0.0), 0.05) == ''
+    assert 'jumped' in odo.update((100.0, 0.0, 0.0), 0.1)
+    assert odo.update((100.0, 0.0, 0.0), 500.0)  # a long wait does not make it plausible
+    assert odo.update((0.02, 0.0, 0.0), 500.05) == ''
