@@ -149,8 +149,8 @@ def test_train_cli__missing_config_is_a_one_line_error(tmp_path):
 
 
 def test_fleet_env__finished_worlds_restart_with_their_first_scan_in_every_frame():
+    from gnn_rl_nav.sim.fleet import FleetEnv
     from gnn_rl_nav.sim.scenarios import make_scenario
-    from gnn_rl_nav.train.env import FleetEnv
 
     env = FleetEnv(lambda w, s: make_scenario('train_open', w, 2, s, max_steps=15), 3, seed=0)
     first_goals = env.world.goal.clone()

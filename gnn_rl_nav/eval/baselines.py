@@ -1,7 +1,7 @@
 """
 Baseline controllers run through the same harness as the pipeline: ``apf`` and ``orca``.
 
-Both act on a :class:`~gnn_rl_nav.train.env.FleetEnv` (B worlds x N robots) and return one
+Both act on a :class:`~gnn_rl_nav.sim.fleet.FleetEnv` (B worlds x N robots) and return one
 unicycle command (v [m/s], w [rad/s]) per robot row (row ``b * N + i``), zero for robots that
 are no longer active.
 

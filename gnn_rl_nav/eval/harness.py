@@ -1,7 +1,7 @@
 """
 ``gnn-rl-nav eval``: one method on one of the paper's protocols, all episodes batched.
 
-Every episode is one world of a :class:`~gnn_rl_nav.train.env.FleetEnv` (``auto_reset`` off);
+Every episode is one world of a :class:`~gnn_rl_nav.sim.fleet.FleetEnv` (``auto_reset`` off);
 the worlds of a batch (all episodes, or chunks of ``--batch`` worlds) step together until every
 robot reached, collided or timed out (each scenario's ``max_steps`` bounds the episode). The
 episodes depend only on (scenario, robots, episodes, seed): they are sampled at once and then
@@ -240,7 +240,7 @@ def run_eval(
         for the map (ValueError from the scenario generator).
     :raises FileNotFoundError: missing policy file.
     """
-    from gnn_rl_nav.train.env import FleetEnv
+    from gnn_rl_nav.sim.fleet import FleetEnv
 
     check_scenario(scenario)
     check_method(method)

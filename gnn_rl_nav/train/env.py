@@ -1,31 +1,18 @@
 """
-The fleet environment shared by the trainer and the evaluation harness.
+The training reward of Section 4.1 (Eq. 5-8): :func:`reward` and :class:`RewardSettings`.
 
-:class:`FleetEnv` wraps a :class:`~gnn_rl_nav.sim.world.BatchedWorld` of B worlds x N robots,
-keeps each robot's 3-frame scan stack, builds the policy's observations for all B*N robots at
-once (rows ordered world-major: row ``b * N + i`` is robot i of world b) and, when asked,
-replaces finished worlds with fresh ones from its scenario generator (auto-reset). The reward of
-Section 4.1 (Eq. 5-8) is :func:`reward`.
+The fleet environment itself (:class:`~gnn_rl_nav.sim.fleet.FleetEnv`) lives in the simulator.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 import torch
 
 from gnn_rl_nav.core.geometry import path_clearance
 from gnn_rl_nav.core.navigator import Decision
-from gnn_rl_nav.core.observation import (
-    build_observation,
-    ObservationBatch,
-    ObservationSpec,
-    scan_points,
-)
-from gnn_rl_nav.sim.world import ACTIVE, BatchedWorld, LidarSpec, RobotSpec, Scenario
-
-ScenarioMaker = Callable[[int, int], Scenario]  # (worlds, seed) -> Scenario
+from gnn_rl_nav.core.observation import ObservationBatch, ObservationSpec, scan_points
 
 
 @dataclass(frozen=True)
@@ -70,82 +57,3 @@ def reward(obs: ObservationBatch, decision: Decision, phi: torch.Tensor, info: d
     r = r_c + r_g + r_s + settings.step_penalty
     r = r + settings.arrival_bonus * info['newly_reached'].to(r.dtype)
     return torch.where(info['was_active'], r, torch.zeros_like(r))
-
-
-class FleetEnv:
-    """B worlds x N robots with frame stacks and auto-reset; see the module docstring."""
-
-    def __init__(
-        self,
-        make: ScenarioMaker,
-        worlds: int,
-        spec: ObservationSpec | None = None,
-        robot: RobotSpec | None = None,
-        lidar: LidarSpec | None = None,
-        seed: int = 0,
-        auto_reset: bool = True,
-    ) -> None:
-        self.make = make
-        self.spec = spec = spec or ObservationSpec()
-        self.seed = seed
-        self._episodes = 0
-        lidar = lidar or LidarSpec(beams=spec.beams, range_min=spec.range_min,
-                                   range_max=spec.range_max)
-        self.world = BatchedWorld(self._new(worlds), robot=robot, lidar=lidar, seed=seed)
-        self.auto_reset = auto_reset
-        self.stack = self.world.scan()[:, :, None, :].repeat(1, 1, spec.frames, 1)
-
-    def _new(self, worlds: int) -> Scenario:
-        scenario = self.make(worlds, self.seed * 1_000_003 + self._episodes)
-        self._episodes += worlds
-        return scenario
-
-    @property
-    def rows(self) -> int:
-        return self.world.batch * self.world.num_robots
-
-    def observe(self) -> ObservationBatch:
-        """Observations of every robot, (B*N) rows."""
-        w, s = self.world, self.spec
-        b, n = w.batch, w.num_robots
-        pos, vel, mask = w.neighbours(s.max_neighbours, s.comm_radius)
-        return build_observation(
-            self.stack.reshape(b * n, s.frames, s.beams),
-            w.pose.reshape(b * n, 3),
-            w.vel.reshape(b * n, 2),
-            w.goal.reshape(b * n, 2),
-            pos.reshape(b * n, -1, 2),
-            vel.reshape(b * n, -1, 2),
-            mask.reshape(b * n, -1),
-            s,
-        )
-
-    def observe_active(self) -> tuple[ObservationBatch, torch.Tensor, int]:
-        """Observations of the ACTIVE robots only, their row indices and the total row count."""
-        active = (self.world.status == ACTIVE).reshape(-1)
-        idx = active.nonzero().squeeze(-1)
-        obs = self.observe().index(idx) if idx.numel() else None
-        return obs, idx, active.numel()
-
-    def step(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
-        """
-        Apply (B*N, 2) commands; returns flat (B*N,) masks and ``world_done`` (B,).
-
-        With auto-reset, worlds that finished are replaced after the masks are computed, so the
-        next :meth:`observe` shows the new episodes.
-        """
-        w = self.world
-        b, n = w.batch, w.num_robots
-        info = w.step(cmd.reshape(b, n, 2))
-        flat = {k: v.reshape(b * n) for k, v in info.items()}
-        flat['done'] = flat['was_active'] & (w.status != ACTIVE).reshape(b * n)
-        world_done = w.done()
-        flat['world_done'] = world_done
-        reset = world_done.nonzero().squeeze(-1) if self.auto_reset else world_done[:0]
-        if reset.numel():
-            w.reset_worlds(reset, self._new(reset.numel()))
-        scan = w.scan()  # one ray cast per step, after any reset
-        self.stack = torch.cat((self.stack[:, :, 1:], scan[:, :, None]), dim=2)
-        if reset.numel():  # a new episode starts with its first scan in every frame
-            self.stack[reset] = scan[reset][:, :, None, :].expand(-1, -1, self.spec.frames, -1)
-        return flat

@@ -38,8 +38,9 @@ import yaml
 from gnn_rl_nav.core.navigator import Navigator, NavigatorSettings
 from gnn_rl_nav.core.observation import ObservationBatch
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyConfig
+from gnn_rl_nav.sim.fleet import FleetEnv
 from gnn_rl_nav.sim.scenarios import make_scenario
-from gnn_rl_nav.train.env import FleetEnv, reward, RewardSettings
+from gnn_rl_nav.train.env import reward, RewardSettings
 from gnn_rl_nav.train.expert import Expert
 
 
