@@ -12,6 +12,7 @@ Subcommands (each module parses its own arguments, imported only when used):
   rate of a fleet of navigator processes);
 * ``demo``       the headless fleet over real DDS (``gnn_rl_nav.ros.demo``);
 * ``record``     record a fleet run into a rosbag2 MCAP bag (``gnn_rl_nav.ros.record``).
+* ``export``     a policy's actor as ONNX, the file the robot runs (``gnn_rl_nav.apps.export``).
 
 A user mistake (unknown scenario, missing file, bad value) prints one line and exits with 2.
 """
@@ -30,6 +31,7 @@ COMMANDS = {
     'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
     'demo': ('gnn_rl_nav.ros.demo', 'headless fleet demo over real DDS'),
     'record': ('gnn_rl_nav.ros.record', 'record a fleet run into an MCAP bag'),
+    'export': ('gnn_rl_nav.apps.export', 'a policy as ONNX, the file the robot runs'),
 }
 
 ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.ros.bench_latency',
