@@ -10,8 +10,8 @@ Subcommands (each module parses its own arguments, imported only when used):
 * ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput),
   ``ros-latency`` (scan-in to cmd_vel-out of a navigator process over DDS), ``fleet`` (control
   rate of a fleet of navigator processes);
-* ``demo``       the headless fleet over real DDS (``gnn_rl_nav.ros.demo``);
-* ``record``     record a fleet run into a rosbag2 MCAP bag (``gnn_rl_nav.ros.record``).
+* ``demo``       the headless fleet over real DDS (``gnn_rl_nav.apps.demo``);
+* ``record``     record a fleet run into a rosbag2 MCAP bag (``gnn_rl_nav.apps.record``).
 * ``export``     a policy's actor as ONNX, the file the robot runs (``gnn_rl_nav.apps.export``).
 
 A user mistake (unknown scenario, missing file, bad value) prints one line and exits with 2.
@@ -29,13 +29,13 @@ COMMANDS = {
     'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
     'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
     'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
-    'demo': ('gnn_rl_nav.ros.demo', 'headless fleet demo over real DDS'),
-    'record': ('gnn_rl_nav.ros.record', 'record a fleet run into an MCAP bag'),
+    'demo': ('gnn_rl_nav.apps.demo', 'headless fleet demo over real DDS'),
+    'record': ('gnn_rl_nav.apps.record', 'record a fleet run into an MCAP bag'),
     'export': ('gnn_rl_nav.apps.export', 'a policy as ONNX, the file the robot runs'),
 }
 
-ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.ros.bench_latency',
-               'fleet': 'gnn_rl_nav.ros.bench_fleet'}
+ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.apps.bench_latency',
+               'fleet': 'gnn_rl_nav.apps.bench_fleet'}
 
 
 def main(argv: list[str] | None = None) -> int:

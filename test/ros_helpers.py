@@ -23,8 +23,6 @@ import importlib.util
 import math
 import os
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import tempfile
 import threading
@@ -44,9 +42,9 @@ from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import LaserScan
 
+from gnn_rl_nav.apps.launch import Process, ros_args, ros_domain, ros_env
 from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.ros import conversions as conv
-from gnn_rl_nav.ros.record import param_text, ros_domain, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 NAVIGATOR = Path(sys.executable).parent / 'navigator'
@@ -200,53 +198,21 @@ class ParamClient:
 
 
 # -- navigator processes ---------------------------------------------------------------------
-class NavigatorProcess:
+class NavigatorProcess(Process):
     """One ``navigator`` process: ``--ros-args -r __ns:=NS --params-file ... -p k:=v ...``."""
 
     def __init__(self, env: dict, namespace: str, params: dict, work_dir: Path,
                  executable: Path | str = NAVIGATOR, params_file: Path | None = None,
                  extra_env: dict | None = None):
         self.namespace = namespace
-        name = namespace.strip('/') or 'root'
-        self.stdout_path = work_dir / f'{name}.stdout'
-        self.stderr_path = work_dir / f'{name}.stderr'
-        args = [str(executable), '--ros-args', '-r', f'__ns:={namespace}']
-        if params_file is not None:
-            args += ['--params-file', str(params_file)]
-        for key, value in params.items():
-            args += ['-p', f'{key}:={param_text(value)}']
-        self.args = args
-        with open(self.stdout_path, 'w') as out, open(self.stderr_path, 'w') as err:
-            self.proc = subprocess.Popen(args, stdout=out, stderr=err, stdin=subprocess.DEVNULL,
-                                         env={**env, **(extra_env or {})})
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def wait(self, timeout: float) -> int:
-        return self.proc.wait(timeout=timeout)
+        args = [str(executable)] + ros_args(namespace=namespace, params_file=params_file,
+                                            params=params)
+        super().__init__(namespace.strip('/') or 'root', args, {**env, **(extra_env or {})},
+                         work_dir, split_output=True)
 
     def stop(self, timeout: float = 15.0) -> int:
-        """SIGINT, as Ctrl-C in ``ros2 run`` does; SIGKILL if it does not end in time."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=10.0)
-        return self.proc.returncode
-
-    def stderr(self) -> str:
-        return self.stderr_path.read_text(errors='replace')
-
-    def output(self) -> str:
-        return (self.stdout_path.read_text(errors='replace') + '\n'
-                + self.stderr_path.read_text(errors='replace'))
+        """SIGINT, as Ctrl-C in ``ros2 run`` does (once); SIGKILL if it does not end in time."""
+        return super().stop(timeout, resend=False)
 
 
 # -- a world and a Turtlebot3 stand-in -------------------------------------------------------

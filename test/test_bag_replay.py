@@ -43,9 +43,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from gnn_rl_nav.apps.fleet import file_sha256, RUN_KEY, shipped_policy
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.bag import BagReader
-from gnn_rl_nav.ros.record import file_sha256, RUN_KEY, shipped_policy
 
 FIXTURES = Path(__file__).resolve().parent / 'fixtures'
 sys.path.insert(0, str(FIXTURES))

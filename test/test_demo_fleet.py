@@ -14,9 +14,9 @@ import pytest
 from ros_helpers import isolated_domain, shipped_policy, untrained_policy  # noqa: F401
 
 from gnn_rl_nav import cli
-from gnn_rl_nav.ros import demo
+from gnn_rl_nav.apps import demo
+from gnn_rl_nav.apps.fleet import file_sha256, RUN_KEY
 from gnn_rl_nav.ros.bag import BagReader
-from gnn_rl_nav.ros.record import file_sha256, RUN_KEY
 
 ROBOT_TOPICS = ('scan', 'odom', 'cmd_vel', 'goal_pose', 'plan', 'navigator/status')
 

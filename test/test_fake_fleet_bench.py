@@ -4,7 +4,7 @@
 import pytest
 from ros_helpers import isolated_domain, untrained_policy  # noqa: F401 - a fixture
 
-from gnn_rl_nav.ros import bench_fleet
+from gnn_rl_nav.apps import bench_fleet
 
 
 @pytest.mark.slow

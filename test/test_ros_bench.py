@@ -4,7 +4,7 @@
 import pytest
 from ros_helpers import PLUMBING_METHOD, untrained_policy  # noqa: F401 - fixture
 
-from gnn_rl_nav.ros import bench_latency
+from gnn_rl_nav.apps import bench_latency
 
 pytestmark = pytest.mark.slow
 

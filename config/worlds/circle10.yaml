@@ -1,5 +1,5 @@
 # Ten robots on the paper's 4.5 m circle (15 m x 15 m): the fleet benchmark's world
-# (python -m gnn_rl_nav.ros.bench_fleet).
+# (python -m gnn_rl_nav.apps.bench_fleet).
 scenario: circle
 robots: 10
 seed: 0

@@ -4,7 +4,7 @@
 ``gnn-rl-nav demo [--scenario circle] [--robots 4] [--seed 0] [--out out/demo] [--timeout 170]``
 
 With the shipped policy, it starts the fake world and one navigator process per robot
-(:func:`gnn_rl_nav.ros.record.run_fleet`: an isolated ROS domain, local discovery only), sends
+(:func:`gnn_rl_nav.apps.fleet.run_fleet`: an isolated ROS domain, local discovery only), sends
 the goals, runs the crossing to its end, and leaves in ``--out``:
 
 * ``bag/``: the rosbag2 MCAP bag of the run (every robot's scan, odom, cmd_vel, goal_pose, plan
@@ -31,8 +31,7 @@ import time
 
 import yaml
 
-from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE, RobotState
-from gnn_rl_nav.ros.record import (
+from gnn_rl_nav.apps.fleet import (
     add_fleet_arguments,
     bag_size,
     FleetConfig,
@@ -41,22 +40,9 @@ from gnn_rl_nav.ros.record import (
     percentile,
     run_fleet,
 )
+from gnn_rl_nav.apps.trajectories import plot, world_history_from_bag
 
 STOP_RESERVE_S = 12.0  # [s] of --timeout kept to stop the processes (8 s at most) and report
-
-
-def world_history_from_bag(bag: Path) -> list[dict]:
-    """Return every ``/fake_world/status`` of a bag, decoded, in order."""
-    from rclpy.serialization import deserialize_message
-    from std_msgs.msg import String
-
-    from gnn_rl_nav.ros.bag import BagReader
-
-    reader = BagReader(bag)
-    if '/fake_world/status' not in reader.topics:
-        return []
-    return [json.loads(deserialize_message(m.data, String).data)
-            for m in reader.messages(['/fake_world/status'])]
 
 
 def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
@@ -99,54 +85,6 @@ def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
             'path': str(result.bag), 'size_bytes': bag_size(result.bag),
             'messages': sum(result.bag_counts.values()), 'topics': result.bag_counts},
         'domain_id': result.domain_id, 'commands': result.commands}
-
-
-def plot(world: dict, method: str, history: list[dict], path: Path, title: str) -> Path:
-    """
-    Draw a run's trajectories (the look of the paper's figures, ``eval/plot.py``).
-
-    :param world: :meth:`gnn_rl_nav.ros.fake_robot_node.WorldSpec.to_dict`.
-    :param history: the run's ``/fake_world/status`` messages, in order.
-    """
-    import numpy as np
-
-    from gnn_rl_nav.eval.harness import EpisodeTrace
-    from gnn_rl_nav.eval.plot import plot_episode_file
-
-    n = len(world['robots'])
-    start = np.array([r['start'] for r in world['robots']], dtype=float).reshape(n, 3)
-    positions = [start[:, :2]]
-    for status in history:
-        if status.get('goals_sent_t') is not None and len(status['robots']) == n:
-            positions.append(np.array([r['pose'][:2] for r in status['robots']], dtype=float))
-    final = history[-1]['robots'] if history else []
-    # A robot still 'active' when the run ended timed out.
-    final_state = {'reached': RobotState.REACHED, 'collided': RobotState.COLLIDED}
-    codes = np.array([int(final_state.get(r['state'], RobotState.TIMEOUT)) for r in final]
-                     or [int(RobotState.TIMEOUT)] * n)
-    trace = EpisodeTrace(
-        scenario=world['name'], method=method, robots=n, episode=0,
-        map_size=np.array(world['map_size'], dtype=float),
-        circles=np.array(world['circles'], dtype=float).reshape(-1, 3),
-        boxes=np.array(world['boxes'], dtype=float).reshape(-1, 4), start=start,
-        goal=np.array([r['goal'] for r in world['robots']], dtype=float).reshape(n, 2),
-        positions=np.stack(positions), status=codes, goal_tolerance=GOAL_TOLERANCE,
-        robot_radius=BURGER.radius)
-    return plot_episode_file(trace, path, title=title)
-
-
-def plot_bag(bag: Path, path: Path) -> Path:
-    """Draw the trajectories of a bag recorded by ``gnn-rl-nav record`` (or the demo)."""
-    from gnn_rl_nav.ros.bag import BagReader
-    from gnn_rl_nav.ros.record import RUN_KEY
-
-    run = json.loads(BagReader(bag).custom_data[RUN_KEY])
-    history = world_history_from_bag(bag)
-    final = history[-1] if history else {'reached': 0, 'collided': 0}
-    n = len(run['world']['robots'])
-    return plot(run['world'], run['method'], history, path,
-                f"{Path(bag).name}: {final['reached']}/{n} reached, {final['collided']} "
-                'collided')
 
 
 def summary(m: dict) -> str:

@@ -1,7 +1,7 @@
 """
 Latency benchmark of the navigator node: scan in -> cmd_vel out, with a fleet around it.
 
-:func:`run` starts one navigator process (``python -m gnn_rl_nav.ros.navigator_node``) on an
+:func:`run` starts one navigator process (``navigator``) on an
 isolated ROS domain (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, a free ``ROS_DOMAIN_ID``, logs
 in a temp dir) and plays, from this process, a Turtlebot3 standing in a room (LDS-01 scans at
 5 Hz, best effort; odometry at 20 Hz), a latched goal it keeps driving toward, and ``neighbours``
@@ -13,7 +13,7 @@ stamp of the command it sent (``stamp``), so the first tick that used a scan ide
 command. This is scan-in -> cmd_vel-out over DDS, including any wait behind a tick already
 running. Tick compute times and overruns come from the status.
 
-``python -m gnn_rl_nav.ros.bench_latency --seconds 20 [--policy FILE] [--json OUT]`` prints the
+``python -m gnn_rl_nav.apps.bench_latency --seconds 20 [--policy FILE] [--json OUT]`` prints the
 result as JSON.
 """
 
@@ -24,7 +24,6 @@ import json
 import math
 import os
 from pathlib import Path
-import subprocess
 import sys
 import tempfile
 import threading
@@ -40,8 +39,8 @@ from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, Rel
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from gnn_rl_nav.apps.launch import node_command, Process, ros_args, ros_domain, ros_env
 from gnn_rl_nav.ros import conversions as conv
-from gnn_rl_nav.ros.record import ros_domain
 
 TARGET_P99_MS = 20.0
 def _room_ranges(angles: np.ndarray, box=(-1.0, -0.7, 3.0, 1.2)) -> np.ndarray:
@@ -75,19 +74,12 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         params['policy'] = str(policy)
     with ros_domain(os.getpid() * 7919 + time.monotonic_ns() // 1000) as domain_id, \
             tempfile.TemporaryDirectory(prefix='bench_') as tmp:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_LOG_DIR=tmp,
-                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        env = ros_env(domain_id, Path(tmp))
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         os.environ.setdefault('ROS_LOG_DIR', tmp)
-        args = [sys.executable, '-m', 'gnn_rl_nav.ros.navigator_node', '--ros-args',
-                '-r', '__ns:=/bench']
-        for key, value in params.items():
-            text = str(value).lower() if isinstance(value, bool) else str(value)
-            args += ['-p', f'{key}:={text}']
-        err_path = Path(tmp) / 'navigator.stderr'
-        with open(err_path, 'w') as err:
-            proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=err,
-                                    stdin=subprocess.DEVNULL)
+        proc = Process('navigator', node_command('navigator', 'gnn_rl_nav.ros.navigator_node')
+                       + ros_args(namespace='/bench', params=params), env, Path(tmp),
+                       split_output=True)
         context = Context()
         rclpy.init(args=[], context=context, domain_id=domain_id)
         node = rclpy.create_node('bench_latency', context=context)
@@ -177,8 +169,8 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         try:
             deadline = time.monotonic() + start_timeout_s
             while not statuses:
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError('navigator did not start: ' + err_path.read_text()[-2000:])
+                if not proc.alive() or time.monotonic() > deadline:
+                    raise RuntimeError('navigator did not start: ' + proc.stderr()[-2000:])
                 time.sleep(0.05)
             time.sleep(warmup_s)
             with lock:
@@ -197,12 +189,7 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         finally:
             stop.set()
             spinner.join(timeout=5.0)
-            proc.send_signal(2)  # SIGINT
-            try:
-                proc.wait(timeout=15.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+            proc.stop(timeout=15.0, resend=False)  # SIGINT, SIGKILL after 15 s
             node.destroy_node()
             executor.shutdown()
             rclpy.try_shutdown(context=context)

@@ -1,9 +1,9 @@
 """
 Fleet benchmark: do N navigator processes and the fake world on this machine keep 10 Hz.
 
-``python -m gnn_rl_nav.ros.bench_fleet [--robots 10] [--seconds 30] [--json OUT]``
+``python -m gnn_rl_nav.apps.bench_fleet [--robots 10] [--seconds 30] [--json OUT]``
 
-Runs :func:`gnn_rl_nav.ros.record.run_fleet` on the 10-robot circle (``config/worlds/
+Runs :func:`gnn_rl_nav.apps.fleet.run_fleet` on the 10-robot circle (``config/worlds/
 circle10.yaml``, every robot's goal across the circle, so every tick runs the whole pipeline
 with up to 9 neighbours) for ``--seconds`` after the goals, and measures, from each navigator's
 ``navigator/status`` (published every tick), over the window after a warm-up:
@@ -33,7 +33,7 @@ from pathlib import Path
 import sys
 import tempfile
 
-from gnn_rl_nav.ros.record import (
+from gnn_rl_nav.apps.fleet import (
     FleetConfig,
     parse_params,
     percentile,
@@ -181,7 +181,7 @@ def report(r: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m gnn_rl_nav.ros.bench_fleet',
+    parser = argparse.ArgumentParser(prog='python -m gnn_rl_nav.apps.bench_fleet',
                                      description=__doc__.split('\n\n')[0].strip())
     parser.add_argument('--robots', type=int, default=10)
     parser.add_argument('--seconds', type=float, default=30.0,

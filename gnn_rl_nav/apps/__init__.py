@@ -1,0 +1,14 @@
+"""
+The programs: ``demo``, ``record`` and the ROS benchmarks, apart from the library.
+
+Library code (core, sim, train, eval, the nodes under ``ros/``) never imports from here; the
+command line (:mod:`gnn_rl_nav.cli`) and the tests do.
+
+* :mod:`~gnn_rl_nav.apps.launch`: the one process helper (ROS domains, environments, ``-p``
+  parameters, child processes and how they are stopped), also used by ``test/ros_helpers.py``;
+* :mod:`~gnn_rl_nav.apps.fleet`: :func:`~gnn_rl_nav.apps.fleet.run_fleet`, the fake world plus
+  one navigator process per robot, shared by ``demo``, ``record`` and ``bench fleet``;
+* :mod:`~gnn_rl_nav.apps.trajectories`: a fleet run's trajectories drawn from its bag or history;
+* :mod:`~gnn_rl_nav.apps.demo`, :mod:`~gnn_rl_nav.apps.record`,
+  :mod:`~gnn_rl_nav.apps.bench_latency`, :mod:`~gnn_rl_nav.apps.bench_fleet`: the programs.
+"""
