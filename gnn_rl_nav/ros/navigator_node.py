@@ -53,13 +53,6 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    qos_profile_sensor_data,
-    QoSProfile,
-    ReliabilityPolicy,
-)
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
@@ -81,25 +74,20 @@ from gnn_rl_nav.core.observation import build_observation, ObservationSpec, Scan
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.params import describe, ParamSpec
+from gnn_rl_nav.ros.qos import (
+    CMD_QOS,
+    FLEET_PUB_QOS,
+    FLEET_SUB_QOS,
+    GOAL_LATCHED_QOS,
+    GOAL_VOLATILE_QOS,
+    PLAN_QOS,
+    SENSOR_QOS,
+    STATUS_QOS,
+)
 
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
-
-# QoS (STYLE.md): sensors best effort in; commands reliable depth 10; goals latched depth 1.
-SENSOR_QOS = qos_profile_sensor_data
-CMD_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-GOAL_LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-GOAL_VOLATILE_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                               durability=DurabilityPolicy.VOLATILE)
-# Fleet states: written reliable (matches any reader), read best effort (matches any writer);
-# deep enough for one message of every robot of a large fleet between two ticks.
-FLEET_PUB_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-FLEET_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
-                           history=HistoryPolicy.KEEP_LAST)
-STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 WATCHDOG_SLACK_S = 0.002  # [s] a watchdog fires this much after its reading expired
 SPIN_WAKE_S = 0.1  # [s] longest wait of the spin loop (a stop request is seen within it)
