@@ -53,12 +53,63 @@ def test_circle__starts_are_antipodal_to_goals_and_face_them():
     centre = sc.map_size[:, None] / 2
     start = sc.start[..., :2]
     assert torch.allclose(start - centre, centre - sc.goal, atol=1e-5)
-    assert torch.allclose(torch.linalg.vector_norm(start - centre, dim=-1), torch.tensor(4.5))
+    radius = torch.linalg.vector_norm(start - centre, dim=-1)  # one radius per world, jittered
+    assert torch.allclose(radius, radius[:, :1].expand(2, 8), atol=1e-5)
+    assert ((radius - 4.5).abs() <= 0.2 + 1e-5).all()
     to_goal = sc.goal - start
     heading = torch.stack((torch.cos(sc.start[..., 2]), torch.sin(sc.start[..., 2])), -1)
-    assert torch.allclose((heading * to_goal).sum(-1), torch.full((2, 8), 9.0), atol=1e-4)
+    assert torch.allclose((heading * to_goal).sum(-1), 2 * radius, atol=1e-4)
     assert sc.map_size[0].tolist() == [15.0, 15.0]
     assert (pairwise_min(start) >= 1.0).all()
+
+
+def test_circle__without_jitter_or_rotation_every_world_is_the_same_ring():
+    sc = make_scenario('circle', 3, 8, seed=0, random_rotation=False, radius_jitter=0.0,
+                       spacing_jitter=0.0)
+    assert torch.equal(sc.start[0], sc.start[1]) and torch.equal(sc.start[0], sc.start[2])
+    centre = sc.map_size[:, None] / 2
+    radius = torch.linalg.vector_norm(sc.start[..., :2] - centre, dim=-1)
+    assert torch.allclose(radius, torch.tensor(4.5))
+
+
+@pytest.mark.parametrize('name', ['circle', 'swap', 'sparse', 'dense', 'doorway', 'corridor',
+                                  'trap', 'random'])
+def test_scenarios__every_episode_has_its_own_start_goal_layout(name):
+    sc = make_scenario(name, 12, 4, seed=3)
+    layouts = {tuple(torch.cat((sc.start[b, :, :2], sc.goal[b]), -1).flatten().tolist())
+               for b in range(sc.batch)}
+    assert len(layouts) == sc.batch
+
+
+def test_circle__radius_grows_with_the_robot_count_as_the_spacing_needs():
+    for n, radius in ((8, 4.5), (24, 4.5), (32, 5.866)):
+        sc = make_scenario('circle', 4, n, seed=1)
+        r = torch.linalg.vector_norm(sc.start[..., :2] - sc.map_size[:, None] / 2, dim=-1)
+        assert ((r - radius).abs() <= 0.2 + 1e-3).all(), n
+        assert (pairwise_min(sc.start[..., :2]) >= 1.0 - 1e-4).all(), n
+    with pytest.raises(ValueError, match='too large for the 15.0 x 15.0 m map'):
+        make_scenario('circle', 1, 40, seed=0)
+
+
+def test_trap__the_wall_stands_across_every_robots_straight_line():
+    sc = make_scenario('trap', 16, 4, seed=2)
+    back = sc.boxes[:, 0]  # (B, 4) the wall (or the U's back)
+    for t in torch.linspace(0, 1, 200):
+        p = sc.start[..., :2] + t * (sc.goal - sc.start[..., :2])
+        inside = ((p >= back[:, None, :2]) & (p <= back[:, None, 2:])).all(-1)
+        if t == 0:
+            hit = inside
+        hit |= inside
+    assert hit.all()
+
+
+def test_doorway_and_corridor__one_gap_of_the_stated_width():
+    for name, lo, hi in (('doorway', 0.8, 1.2), ('corridor', 1.2, 1.6)):
+        sc = make_scenario(name, 16, 4, seed=0)
+        assert sc.box_mask.sum(1).tolist() == [2] * 16
+        a, b = sc.boxes[:, 0], sc.boxes[:, 1]  # the two wall pieces either side of the gap
+        gap = torch.maximum(b[:, 1] - a[:, 3], b[:, 0] - a[:, 2])  # along y, or x when turned
+        assert ((gap >= lo - 1e-5) & (gap <= hi + 1e-5)).all(), (name, gap)
 
 
 def test_random__spacing_wall_clearance_and_trip_length():
@@ -77,10 +128,11 @@ def test_random__spacing_wall_clearance_and_trip_length():
 def test_sparse_and_dense__robots_cross_corner_to_corner_clear_of_obstacles():
     for name, size, inset, count in (('sparse', 15.0, 2.0, 10), ('dense', 20.0, 2.5, 30)):
         sc = make_scenario(name, 32, None, seed=4)
-        corners = {(inset, inset), (size - inset, inset), (size - inset, size - inset)}
-        corners.add((inset, size - inset))
-        assert {tuple(p) for p in sc.start[0, :, :2].tolist()} == corners
-        assert torch.allclose(sc.goal, size - sc.start[..., :2])
+        corners = torch.tensor([(inset, inset), (size - inset, inset),
+                                (size - inset, size - inset), (inset, size - inset)])
+        jitter = load_settings(name)[1].jitter  # [m] per axis, starts and goals independently
+        assert ((sc.start[..., :2] - corners).abs() <= jitter + 1e-5).all()
+        assert ((sc.goal - (size - corners)).abs() <= jitter + 1e-5).all()
         obstacles = sc.circle_mask.sum(1) + sc.box_mask.sum(1)
         assert (obstacles == count).all(), name
         assert (surface_distance(sc, torch.cat((sc.start[..., :2], sc.goal), 1)) >= 1.0).all()
@@ -149,7 +201,7 @@ def test_scenarios__errors_name_the_valid_choices():
         make_scenario('random', 1, 0, seed=0)
     with pytest.raises(ValueError, match='batch'):
         make_scenario('random', 0, 2, seed=0)
-    with pytest.raises(ValueError, match='use 1 to 28 robots'):
+    with pytest.raises(ValueError, match='use fewer robots'):
         make_scenario('circle', 1, 40, seed=0)
     with pytest.raises(ValueError, match='fewer'):
         make_scenario('sparse', 1, 60, seed=0)

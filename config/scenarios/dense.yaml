@@ -6,6 +6,7 @@ map_size: [20.0, 20.0]    # [m]
 robots: 4
 inset: 2.5                # [m]
 min_spacing: 1.0          # [m]
+jitter: 0.25              # [m] each start and goal moves by U(-0.25, 0.25) per axis: episodes differ
 obstacles:
   count: [30, 30]
   circle_fraction: 0.5

@@ -10,6 +10,7 @@ map_size: [15.0, 15.0]    # [m]
 robots: 4                 # default robot count
 inset: 2.0                # [m] from the walls to the square of starts and goals
 min_spacing: 1.0          # [m] smallest distance between two starts
+jitter: 0.25              # [m] each start and goal moves by U(-0.25, 0.25) per axis: episodes differ
 obstacles:
   count: [10, 10]         # obstacles per world (inclusive range)
   circle_fraction: 0.5    # probability that an obstacle is a circle (else an axis-aligned box)

@@ -7,4 +7,7 @@ robots: 6                 # default robot count (override per call)
 radius: 3.5               # [m] start circle radius around the map centre
 min_spacing: 1.0          # [m] between neighbouring starts
 random_rotation: true     # rotate each world's formation by a random angle
+radius_jitter: 0.0        # [m] no radius jitter (the map as it was trained on)
+spacing_jitter: 0.0       # even spacing
+grow_radius: false        # refuse more robots than the circle holds
 max_steps: 800            # episode limit (0.1 s steps)

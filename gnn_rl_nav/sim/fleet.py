@@ -343,7 +343,8 @@ class FleetEnv:
         flat['done'] = flat['was_active'] & (w.status != ACTIVE).reshape(b * n)
         world_done = w.done()
         flat['world_done'] = world_done
-        reset = world_done.nonzero().squeeze(-1) if self.auto_reset else world_done[:0]
+        reset = (world_done.nonzero().squeeze(-1) if self.auto_reset
+                 else torch.zeros(0, dtype=torch.int64))
         if reset.numel():
             w.reset_worlds(reset, self._new(reset.numel()))
             self._reset_realism(reset)

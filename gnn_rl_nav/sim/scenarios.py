@@ -9,7 +9,9 @@ scenario's own ``torch.Generator`` seeded with ``seed``: the result depends only
 
 Generators (the YAML's ``generator`` key):
 
-* ``circle``: robots evenly on a circle, each goal the antipode of its start (Table 2);
+* ``circle``: robots evenly on a circle, each goal the antipode of its start (Table 2); by
+  default each world rotates the formation at random and jitters its radius and the spacing, so
+  no two episodes are the same; the radius grows with the robot count as the spacing needs;
 * ``random``: random starts and goals with spacing, optional random obstacles (Table 3 and the
   ``train_open`` / ``train_obstacles`` training maps of Section 4.6);
 * ``crossing``: robots on the perimeter of a square inset from the walls, each goal the
@@ -17,7 +19,13 @@ Generators (the YAML's ``generator`` key):
   random obstacles (Tables 4 and 5);
 * ``corridor``: box walls splitting the map into halves or four rooms joined by gaps, every
   robot crossing to the other half (``train_corridor``);
-* ``single``: one robot, one obstacle halfway to the goal (node tests and bags).
+* ``single``: one robot, one obstacle halfway to the goal (node tests and bags);
+* ``swap``: two groups in facing columns exchange sides head-on (the arena's ``swap``);
+* ``trap``: a wall or a U-shaped cul-de-sac across the way from the starts to the goals (the
+  arena's ``trap``: a local minimum for a potential field).
+
+The arena's ``doorway`` and ``corridor`` use the ``corridor`` generator (one gap in the dividing
+wall: a door in a thin wall, or a corridor through a thick one).
 
 Sampling is vectorised over the batch; starts and goals are placed one robot at a time by
 rejection (a bounded number of candidate draws per robot), obstacles one slot at a time. It runs
@@ -50,6 +58,10 @@ SCENARIOS = (
     'train_corridor',
     'train_swap',
     'single',
+    'swap',
+    'doorway',
+    'corridor',
+    'trap',
 )
 HEADINGS = ('random', 'goal')
 _CANDIDATES = 64  # candidate positions drawn per world and try (starts and goals)
@@ -105,9 +117,12 @@ class CircleSettings:
 
     map_size: tuple[float, float]  # [m] width, height
     robots: int  # default robot count
-    radius: float  # [m] of the start circle
+    radius: float  # [m] of the start circle (the smallest; see grow_radius)
     min_spacing: float  # [m] smallest allowed distance between neighbouring starts
     random_rotation: bool  # rotate each world's formation by a random angle
+    radius_jitter: float  # [m] each world's radius is radius + U(-j, j)
+    spacing_jitter: float  # [-] each robot's angle moves by U(-j/2, j/2) of the even spacing
+    grow_radius: bool  # enlarge the radius when the robots would be closer than min_spacing
     max_steps: int  # episode length limit
 
     def __post_init__(self) -> None:
@@ -117,6 +132,8 @@ class CircleSettings:
             f'circle radius must be in (0, {min(self.map_size) / 2}) [m], got {self.radius}',
         )
         _require(self.min_spacing >= 0, 'min_spacing must be >= 0 [m]')
+        _require(0 <= self.radius_jitter < self.radius, 'radius_jitter must be in [0, radius)')
+        _require(0 <= self.spacing_jitter < 1, 'spacing_jitter must be in [0, 1)')
 
 
 @dataclass(frozen=True)
@@ -154,6 +171,7 @@ class CrossingSettings:
     robots: int  # default robot count (4: the corners)
     inset: float  # [m] from the walls to the square of starts and goals
     min_spacing: float  # [m] smallest allowed distance between two starts
+    jitter: float  # [m] uniform offset of each start and each goal (each axis), per world
     obstacles: ObstacleSettings
     max_steps: int
 
@@ -164,6 +182,8 @@ class CrossingSettings:
             f'inset must be in (0, {min(self.map_size) / 2}) [m], got {self.inset}',
         )
         _require(self.min_spacing >= 0, 'min_spacing must be >= 0 [m]')
+        _require(0 <= self.jitter < min(self.inset, 1.0),
+                 'jitter must be in [0, min(inset, 1)) [m]')
 
 
 @dataclass(frozen=True)
@@ -220,12 +240,64 @@ class SingleSettings:
         _require(self.obstacle_jitter >= 0, 'obstacle_jitter must be >= 0 [m]')
 
 
+@dataclass(frozen=True)
+class SwapSettings:
+    """Two groups in facing columns; every robot's goal is the facing robot's start."""
+
+    map_size: tuple[float, float]  # [m]
+    robots: int  # default robot count (the left group takes the odd one)
+    distance: float  # [m] between the two columns
+    spacing: float  # [m] between neighbours in a column
+    jitter: float  # [m] uniform offset of each start and goal (each axis)
+    random_rotation: bool  # rotate each world's formation about the map centre
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _require(self.distance > 0 and self.spacing > 0, 'distance and spacing must be > 0 [m]')
+        _require(0 <= self.jitter < self.spacing / 4, 'jitter must be in [0, spacing / 4)')
+
+
+@dataclass(frozen=True)
+class TrapSettings:
+    """A wall or a U (opening toward the starts) across the way from the starts to the goals."""
+
+    map_size: tuple[float, float]  # [m]
+    robots: int  # default robot count
+    wall_length: tuple[float, float]  # [m] range of the wall's (or the U's) width, uniform
+    u_probability: float  # probability that the obstacle is a U (else a straight wall)
+    u_depth: float  # [m] length of the U's arms, toward the starts
+    wall_thickness: float  # [m]
+    centre_shift: float  # [m] largest offset of the obstacle from the map's centre line
+    start_x: tuple[float, float]  # [m] range of the starts' x
+    goal_x: tuple[float, float]  # [m] range of the goals' x
+    spacing: float  # [m] between two starts and between two goals
+    max_steps: int
+
+    def __post_init__(self) -> None:
+        _check_common(self)
+        _check_range('wall_length', *self.wall_length)
+        _require(self.wall_length[0] > 0, 'wall_length must be > 0 [m]')
+        _require(0 <= self.u_probability <= 1, 'u_probability must be in [0, 1]')
+        for name in ('u_depth', 'wall_thickness', 'spacing'):
+            _require(getattr(self, name) > 0, f'{name} must be > 0 [m]')
+        _require(self.centre_shift >= 0, 'centre_shift must be >= 0 [m]')
+        _check_range('start_x', *self.start_x)
+        _check_range('goal_x', *self.goal_x)
+        x_wall = self.map_size[0] / 2
+        _require(self.start_x[1] < x_wall - self.u_depth - self.wall_thickness
+                 and self.goal_x[0] > x_wall + self.wall_thickness,
+                 'starts must lie before the trap (and its arms) and goals behind it')
+
+
 GENERATORS: dict[str, type] = {
     'circle': CircleSettings,
     'random': RandomSettings,
     'crossing': CrossingSettings,
     'corridor': CorridorSettings,
     'single': SingleSettings,
+    'swap': SwapSettings,
+    'trap': TrapSettings,
 }
 
 
@@ -473,20 +545,48 @@ def _obstacle_dict(parts: tuple) -> dict[str, torch.Tensor]:
     return dict(zip(('circles', 'circle_mask', 'boxes', 'box_mask'), parts, strict=True))
 
 
+def circle_radius(s: CircleSettings, n: int) -> float:
+    """
+    Return the formation's nominal radius for n robots [m] (before the per-world jitter).
+
+    With ``grow_radius`` it is the smallest radius >= ``s.radius`` at which the closest two
+    neighbours (jittered angles, the smallest jittered radius) stay ``min_spacing`` apart.
+    """
+    if n < 2 or not s.grow_radius:
+        return s.radius
+    half_angle = math.pi * (1.0 - s.spacing_jitter) / n
+    need = s.min_spacing / (2.0 * math.sin(half_angle)) if half_angle < math.pi / 2 else 0.0
+    return max(s.radius, need + s.radius_jitter)
+
+
 def _gen_circle(name: str, s: CircleSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    radius = circle_radius(s, n)
+    lowest = radius - s.radius_jitter  # [m] the smallest radius a world may draw
     if n > 1:
-        chord = 2 * s.radius * math.sin(math.pi / n)
-        if chord < s.min_spacing:
-            ratio = s.min_spacing / (2 * s.radius)
-            most = int(math.pi / math.asin(ratio) + 1e-9) if ratio < 1 else 1
+        chord = 2 * lowest * math.sin(math.pi * (1.0 - s.spacing_jitter) / n)
+        if chord < s.min_spacing - 1e-6:
+            ratio = s.min_spacing / (2 * lowest)
+            most = int(math.pi * (1.0 - s.spacing_jitter) / math.asin(ratio) + 1e-9) \
+                if ratio < 1 else 1
             raise ValueError(
-                f'{name}: {n} robots on a {s.radius} m circle are {chord:.2f} m apart, below '
+                f'{name}: {n} robots on a {lowest} m circle are {chord:.2f} m apart, below '
                 f'min_spacing {s.min_spacing} m; use 1 to {most} robots'
             )
+    margin = 0.3  # [m] from the outermost start to the walls
+    if radius + s.radius_jitter > min(s.map_size) / 2 - margin:
+        raise ValueError(
+            f'{name}: {n} robots need a {radius:.2f} m circle, too large for the '
+            f'{s.map_size[0]} x {s.map_size[1]} m map; use fewer robots')
     offset = _uniform(gen, (b, 1), 0.0, 2 * math.pi) if s.random_rotation else torch.zeros(b, 1)
-    angle = offset + torch.arange(n, dtype=torch.float32) * (2 * math.pi / n)  # (B, N)
+    even = 2 * math.pi / n
+    angle = offset + torch.arange(n, dtype=torch.float32) * even  # (B, N)
+    if s.spacing_jitter > 0:
+        angle = angle + _uniform(gen, (b, n), -0.5, 0.5) * (s.spacing_jitter * even)
+    rad = torch.full((b, 1), radius)
+    if s.radius_jitter > 0:
+        rad = rad + _uniform(gen, (b, 1), -s.radius_jitter, s.radius_jitter)
     centre = torch.tensor(s.map_size, dtype=torch.float32) / 2
-    ring = torch.stack((torch.cos(angle), torch.sin(angle)), dim=-1) * s.radius
+    ring = torch.stack((torch.cos(angle), torch.sin(angle)), dim=-1) * rad[..., None]
     start, goal = centre + ring, centre - ring
     yaw = angle + math.pi  # facing the centre, hence the goal
     return Scenario(
@@ -563,6 +663,9 @@ def _gen_crossing(
                 f'below min_spacing {s.min_spacing} m; use fewer robots'
             )
     start, goal = start.expand(b, n, 2).clone(), goal.expand(b, n, 2).clone()
+    if s.jitter > 0:
+        start = start + _uniform(gen, (b, n, 2), -s.jitter, s.jitter)
+        goal = goal + _uniform(gen, (b, n, 2), -s.jitter, s.jitter)
     size = _map_sizes(gen, b, s.map_size, None)
     obstacles = _obstacle_dict(
         _place_obstacles(gen, s.obstacles, size, torch.cat((start, goal), dim=1))
@@ -695,12 +798,92 @@ def _gen_single(name: str, s: SingleSettings, b: int, n: int, gen: torch.Generat
     )
 
 
+def _gen_swap(name: str, s: SwapSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    left = (n + 1) // 2
+    rows = torch.cat((torch.arange(left), torch.arange(n - left))).to(torch.float32)
+    counts = torch.tensor([left] * left + [n - left] * (n - left), dtype=torch.float32)
+    y = (rows - (counts - 1) / 2) * s.spacing  # column offsets about the centre line [m]
+    x = torch.tensor([-s.distance / 2] * left + [s.distance / 2] * (n - left))
+    start = torch.stack((x, y), -1).expand(b, n, 2).clone()
+    goal = torch.stack((-x, y), -1).expand(b, n, 2).clone()
+    reach = math.hypot(s.distance / 2, (left - 1) * s.spacing / 2) + s.jitter + 0.5
+    if (reach > min(s.map_size) / 2 if s.random_rotation
+            else s.distance / 2 + 0.5 > s.map_size[0] / 2
+            or (left - 1) * s.spacing / 2 + 0.5 > s.map_size[1] / 2):
+        raise ValueError(f'{name}: {n} robots do not fit the {s.map_size} m map; use fewer')
+    if s.jitter > 0:
+        start = start + _uniform(gen, (b, n, 2), -s.jitter, s.jitter)
+        goal = goal + _uniform(gen, (b, n, 2), -s.jitter, s.jitter)
+    if s.random_rotation:
+        a = _uniform(gen, (b, 1), 0.0, 2 * math.pi)
+        c, sn = torch.cos(a), torch.sin(a)
+
+        def turn(p: torch.Tensor) -> torch.Tensor:
+            px, py = p[..., 0], p[..., 1]
+            return torch.stack((c * px - sn * py, sn * px + c * py), -1)
+
+        start, goal = turn(start), turn(goal)
+    centre = torch.tensor(s.map_size, dtype=torch.float32) / 2
+    start, goal = start + centre, goal + centre
+    yaw = _headings(gen, 'goal', start, goal)
+    return Scenario(
+        name=name,
+        map_size=_map_sizes(gen, b, s.map_size, None),
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        max_steps=s.max_steps,
+        **_no_obstacles(b),
+    )
+
+
+def _gen_trap(name: str, s: TrapSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
+    width, height = s.map_size
+    x_t = width / 2  # [m] the face of the wall (or the U's back) toward the starts
+    t = s.wall_thickness
+    length = _uniform(gen, (b,), *s.wall_length)
+    y_c = height / 2 + _uniform(gen, (b,), -s.centre_shift, s.centre_shift)
+    is_u = torch.rand(b, generator=gen) < s.u_probability
+    y0, y1 = y_c - length / 2, y_c + length / 2
+    back = torch.stack((torch.full_like(y0, x_t), y0 - t, torch.full_like(y0, x_t + t), y1 + t),
+                       -1)
+    arm_lo = torch.stack((torch.full_like(y0, x_t - s.u_depth), y0 - t, torch.full_like(y0, x_t),
+                          y0), -1)
+    arm_hi = torch.stack((torch.full_like(y0, x_t - s.u_depth), y1, torch.full_like(y0, x_t),
+                          y1 + t), -1)
+    boxes = torch.stack((back, arm_lo, arm_hi), 1)  # (B, 3, 4)
+    box_mask = torch.stack((torch.ones(b, dtype=torch.bool), is_u, is_u), 1)
+    # Starts and goals in the band the obstacle covers (at least 1 m wide), so it is in the way.
+    half = (length / 2 - 0.15).clamp_min(0.5)[:, None]  # [m]
+    low_s = torch.stack((torch.full((b,), s.start_x[0]), y_c), -1)
+    low_s[:, 1:] -= half
+    high_s = torch.stack((torch.full((b,), s.start_x[1]), y_c), -1)
+    high_s[:, 1:] += half
+    low_g, high_g = low_s.clone(), high_s.clone()
+    low_g[:, 0], high_g[:, 0] = s.goal_x[0], s.goal_x[1]
+    start = _place_points(gen, n, low_s, high_s, s.spacing, None, f'{name} starts')
+    goal = _place_points(gen, n, low_g, high_g, s.spacing, None, f'{name} goals')
+    yaw = _headings(gen, 'goal', start, goal)
+    return Scenario(
+        name=name,
+        map_size=_map_sizes(gen, b, s.map_size, None),
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        circles=torch.zeros((b, 0, 3)),
+        circle_mask=torch.zeros((b, 0), dtype=torch.bool),
+        boxes=boxes,
+        box_mask=box_mask,
+        max_steps=s.max_steps,
+    )
+
+
 _SAMPLERS = {
     'circle': _gen_circle,
     'random': _gen_random,
     'crossing': _gen_crossing,
     'corridor': _gen_corridor,
     'single': _gen_single,
+    'swap': _gen_swap,
+    'trap': _gen_trap,
 }
 
 
