@@ -7,6 +7,23 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'gnn_rl_nav'
 
+# What the navigator node needs on a robot (`pip install .[robot]`, requirements-robot.txt): the
+# exported policy on onnxruntime, numpy, the torch-free `sqp` refinement (DAQP), YAML for the
+# parameter-file check. No torch: it stays with training, the simulator and the tools below.
+ROBOT_REQUIRES = ['numpy', 'onnxruntime', 'daqp', 'pyyaml']
+# Training, simulator, evaluation, export, bags and figures (a workstation; `make` installs it).
+FULL_REQUIRES = [
+    'setuptools',
+    'torch==2.13.0',
+    'casadi',
+    'onnx',
+    'matplotlib',
+    'tqdm',
+    'mcap',
+    'mcap-ros2-support',
+    'rosbags',
+]
+
 
 def _tree(src: str, dst_root: str) -> list:
     """List (install_dir, [files]) pairs that mirror the folder ``src`` under ``dst_root``."""
@@ -22,7 +39,8 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={PACKAGE: ['policies/*.pt', 'policies/*.md', 'policies/*.json']},
+    package_data={PACKAGE: ['policies/*.pt', 'policies/*.onnx', 'policies/*.md',
+                           'policies/*.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
@@ -30,22 +48,13 @@ setup(
         ('share/' + PACKAGE + '/policies', glob(PACKAGE + '/policies/*')),
     ]
     + [(os.path.join('share', PACKAGE, d), f) for d, f in _tree('config', '')],
-    install_requires=[
-        'setuptools',
-        'numpy',
-        'torch==2.13.0',
-        'casadi',
-        'pyyaml',
-        'matplotlib',
-        'tqdm',
-        'mcap',
-        'mcap-ros2-support',
-        'rosbags',
-    ],
+    install_requires=ROBOT_REQUIRES,
     extras_require={
-        'test': ['pytest', 'ruff', 'colcon-common-extensions'],
+        'robot': [],  # the navigator node alone: install_requires is that set already
+        'full': FULL_REQUIRES,
+        'test': FULL_REQUIRES + ['pytest', 'ruff', 'colcon-common-extensions'],
         'orca': ['pyrvo2-danieldugas'],
-        'train': ['tensorboard'],
+        'train': FULL_REQUIRES + ['tensorboard'],
     },
     zip_safe=True,
     maintainer='gnn_rl_nav developers',
