@@ -31,7 +31,7 @@ from gnn_rl_nav.ros.bag import (
     playback_qos,
     recording_qos,
 )
-from gnn_rl_nav.ros.fake_robot_node import remap_topic
+from gnn_rl_nav.ros.replay_node import remap_topic
 
 FIXTURES = Path(__file__).resolve().parent / 'fixtures'
 sys.path.insert(0, str(FIXTURES))

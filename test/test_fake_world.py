@@ -11,6 +11,7 @@ import json
 import math
 from pathlib import Path
 import sys
+import time
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
@@ -87,7 +88,7 @@ def test_fake_world__integrates_cmd_vel_into_odom_and_publishes_lds01_scans_best
     # room2: tb3_1 starts at (5, 2) facing -x, the box [2.6, 3.4] x [1.5, 2.5] ahead of it.
     scans = ros.session.record(LaserScan, '/tb3_1/scan', qos_profile_sensor_data)
     odom = ros.session.record(Odometry, '/tb3_1/odom', RELIABLE)
-    proc, status = start_world(ros, 'room2')
+    proc, status = start_world(ros, 'room2', cmd_timeout_s=0.0)  # the last command holds
     _, first = scans.wait_for(timeout=10.0)
     assert (len(first.ranges), first.angle_min) == (360, 0.0)
     assert (first.range_min, first.range_max) == pytest.approx((0.12, 3.5))
@@ -147,7 +148,7 @@ def test_fake_world__latched_goals_when_asked_arrival_and_collision_named(ros, t
         'robots': [{'start': [1.0, 1.0, 0.0], 'goal': [4.0, 1.0]},
                    {'start': [1.6, 1.0, math.pi], 'goal': [0.5, 1.0]},
                    {'start': [3.5, 1.0, 0.0], 'goal': [3.8, 1.0]}]}))
-    proc, status = start_world(ros, world, cmd_vel_stamped=False)
+    proc, status = start_world(ros, world, cmd_vel_stamped=False, cmd_timeout_s=0.0)
     assert status.last()['goals_sent_t'] is None
     params = ParamClient(ros.session.node, '/sim/fake_robot')
     [refused] = params.set(world='circle4')
@@ -184,6 +185,30 @@ def test_fake_world__latched_goals_when_asked_arrival_and_collision_named(ros, t
     frozen = names['tb3_0']['pose']
     _, later = status.wait_for(lambda m: m['t'] > s['t'] + 0.5, timeout=5.0)
     assert later['robots'][0]['pose'] == frozen
+    assert proc.alive()
+
+
+def test_fake_world__a_silent_navigators_last_command_expires_and_the_robot_stops(ros):
+    # A navigator killed mid-run sends no zero command: by default its last command must not
+    # drive the robot on (cmd_timeout_s, 0.5 s), as a real Turtlebot3's would.
+    odom = ros.session.record(Odometry, '/tb3_1/odom', RELIABLE)
+    proc, _ = start_world(ros, 'room2')
+    cmd = ros.session.node.create_publisher(TwistStamped, '/tb3_1/cmd_vel', 10)
+    wait_until(lambda: cmd.get_subscription_count() > 0, 10.0, 'the cmd_vel subscription')
+    msg = TwistStamped()
+    msg.twist.linear.x = 0.2  # [m/s] toward the box 1.6 m ahead: no collision in 2 s
+    for _ in range(5):  # 10 Hz for 0.5 s, then silence
+        cmd.publish(msg)
+        time.sleep(0.1)
+    t_last = time.monotonic()
+    t_moving, _ = odom.wait_for(lambda m: m.twist.twist.linear.x > 0.1, timeout=5.0)
+    t_stop, stopped = odom.wait_for(lambda m: m.twist.twist.linear.x == 0.0, since=t_moving,
+                                    timeout=10.0, what='the robot to stop')
+    assert t_stop - t_last < 0.5 + 0.5, f'stopped {t_stop - t_last:.2f} s after the last command'
+    time.sleep(1.0)
+    later = odom.last()
+    assert odom_xy_yaw(later) == pytest.approx(odom_xy_yaw(stopped), abs=1e-6)
+    assert odom_xy_yaw(later)[0] < 0.3, 'it drove on long after the last command'
     assert proc.alive()
 
 
