@@ -1,0 +1,425 @@
+"""
+The navigator's decision without torch: onnxruntime for the network, numpy for the rest.
+
+What runs on the robot, tick by tick (B = 1, but every function is batched like the torch
+pipeline of :mod:`gnn_rl_nav.core.navigator`, so the two can be compared row for row):
+
+1. observation (Section 4.1): goal and neighbours into the robot frame, the K nearest
+   neighbours within the communication radius (:func:`build_observation`);
+2. the exported actor (:class:`~gnn_rl_nav.core.onnx_policy.OnnxPolicy`): path and ``k_rep``;
+3. obstacles (scan points plus neighbour discs) and the APF (Eq. 9-10, :func:`apply_apf`);
+4. the refinement (Eq. 11-15) of :mod:`gnn_rl_nav.core.refine` on numpy arrays;
+5. the pure-pursuit follower (:func:`follow`) and the status rules of
+   :meth:`Navigator.act <gnn_rl_nav.core.navigator.Navigator.act>`.
+
+**One source.** The network has one definition (:mod:`gnn_rl_nav.core.policy`); the ONNX graph
+is traced from it and checked against it (``test/test_export.py``). For the geometry around it
+(observation, APF, follower: about a hundred lines) this module's numpy functions are the
+reference, and the batched torch functions the simulator and the trainer use are tested against
+them on random and simulator batches (``test/test_runtime.py``), as is the whole pipeline over
+simulator episodes. Exporting that geometry into the graph instead would tie every shipped
+``.onnx`` to today's APF and follower (a change there would need a re-export of every policy)
+and put its data-dependent parts (neighbour selection over a varying count, the follower's
+arc-length search) through the exporter; making the torch code array-API generic would
+rewrite the training path for the robot's sake. numpy float32 follows torch float32 operation
+for operation, so the two agree to rounding (commands within 1e-5).
+
+:func:`load_navigator` picks the backend: ``inference='onnx'`` (this module), ``'torch'``
+(:class:`~gnn_rl_nav.core.navigator.Navigator`, imported only then) or ``'auto'`` (ONNX when
+the ``.onnx`` exists beside the ``.pt``); both answer :meth:`decide` with numpy arrays, so the
+node has one code path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import hashlib
+from pathlib import Path
+import time
+
+import numpy as np
+
+from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
+from gnn_rl_nav.core.settings import (
+    AT_GOAL,
+    FollowerSettings,
+    INVALID_INPUT,
+    NavigatorSettings,
+    OK,
+    PolicyFileError,
+    REFINE_FAILED_STOP,
+)
+
+INFERENCE = ('auto', 'onnx', 'torch')
+F32 = np.float32
+
+
+# -- observation (core/geometry.py, core/observation.py) --------------------------------------
+def world_to_robot(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(B, M, 2) world points [m] in the frame of (B, 3) poses (x, y [m], yaw [rad])."""
+    c = np.cos(pose[:, 2])[:, None]
+    s = np.sin(pose[:, 2])[:, None]
+    d = points - pose[:, None, :2]
+    return np.stack((c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]), axis=-1)
+
+
+def rotate_vectors(vec: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotate (B, M, 2) vectors by (B,) angles [rad] counter-clockwise."""
+    c = np.cos(angle)[:, None]
+    s = np.sin(angle)[:, None]
+    return np.stack((c * vec[..., 0] - s * vec[..., 1], s * vec[..., 0] + c * vec[..., 1]), -1)
+
+
+def select_neighbours(pose: np.ndarray, other_pos: np.ndarray, other_vel: np.ndarray,
+                      other_mask: np.ndarray, spec: ObservationSpec
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Select the K nearest other robots within the communication radius, robot frame, nearest first.
+
+    :param pose: (B, 3) own world pose; ``other_pos`` / ``other_vel`` (B, M, 2) world positions
+        [m] and velocities [m/s] of candidates, ``other_mask`` (B, M) bool.
+    :return: ``nbr`` (B, K, 4) (x, y, vx, vy) and ``nbr_mask`` (B, K).
+    """
+    k = spec.max_neighbours
+    b, m = other_pos.shape[:2]
+    rel = world_to_robot(other_pos, pose)
+    vel = rotate_vectors(other_vel, -pose[:, 2])
+    with np.errstate(invalid='ignore', over='ignore'):
+        dist = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
+        usable = other_mask & (dist <= spec.comm_radius) & np.isfinite(dist)
+    dist = np.where(usable, dist, np.inf)
+    nbr = np.zeros((b, k, 4), dtype=pose.dtype)
+    mask = np.zeros((b, k), dtype=bool)
+    take = min(k, m)
+    if take == 0:
+        return nbr, mask
+    order = np.argsort(dist, axis=1, kind='stable')[:, :take]
+    feats = np.take_along_axis(np.concatenate((rel, vel), -1), order[..., None], axis=1)
+    sel = np.take_along_axis(usable, order, axis=1)
+    nbr[:, :take] = np.where(sel[..., None], feats, 0.0)
+    mask[:, :take] = sel
+    return nbr, mask
+
+
+@dataclass
+class Observation:
+    """The policy inputs of B robots as numpy arrays (fields of ``ObservationBatch``)."""
+
+    scan: np.ndarray  # (B, F, beams) [m]
+    goal: np.ndarray  # (B, 2) robot frame [m]
+    vel: np.ndarray  # (B, 2) (v [m/s], w [rad/s])
+    nbr: np.ndarray  # (B, K, 4) robot frame (x, y [m], vx, vy [m/s])
+    nbr_mask: np.ndarray  # (B, K) bool
+
+    def finite_rows(self) -> np.ndarray:
+        """(B,) True where every input of the row is finite."""
+        b = len(self.scan)
+        ok = np.isfinite(self.scan).reshape(b, -1).all(1)
+        ok &= np.isfinite(self.goal).all(1) & np.isfinite(self.vel).all(1)
+        nbr_ok = np.isfinite(self.nbr).all(-1) | ~self.nbr_mask
+        return ok & nbr_ok.all(1)
+
+    def zero_rows(self, rows: np.ndarray) -> 'Observation':
+        """Copy with the given rows replaced by harmless finite values."""
+        out = Observation(self.scan.copy(), self.goal.copy(), self.vel.copy(), self.nbr.copy(),
+                          self.nbr_mask.copy())
+        for field in (out.scan, out.goal, out.vel, out.nbr):
+            field[rows] = 0.0
+        out.nbr_mask[rows] = False
+        return out
+
+
+def build_observation(scan: np.ndarray, pose: np.ndarray, vel: np.ndarray,
+                      goal_world: np.ndarray, other_pos: np.ndarray, other_vel: np.ndarray,
+                      other_mask: np.ndarray, spec: ObservationSpec = ObservationSpec()
+                      ) -> Observation:
+    """
+    Assemble the policy inputs of B robots from world-frame quantities (float32).
+
+    :param scan: (B, F, beams) stacked scans [m]; ``pose`` (B, 3); ``vel`` (B, 2);
+        ``goal_world`` (B, 2) [m]; ``other_pos``, ``other_vel`` (B, M, 2), ``other_mask`` (B, M).
+    :raises ValueError: on wrong shapes.
+    """
+    scan = np.asarray(scan, dtype=F32)
+    b = scan.shape[0]
+    if scan.shape[1:] != (spec.frames, spec.beams):
+        raise ValueError(f'scan must be (B, {spec.frames}, {spec.beams}), got {scan.shape}')
+    pose, vel, goal_world = (np.asarray(x, dtype=F32) for x in (pose, vel, goal_world))
+    for name, x, shape in (('pose', pose, (b, 3)), ('vel', vel, (b, 2)),
+                           ('goal_world', goal_world, (b, 2))):
+        if x.shape != shape:
+            raise ValueError(f'{name} must be {shape}, got {x.shape}')
+    other_pos = np.asarray(other_pos, dtype=F32).reshape(b, -1, 2)
+    other_vel = np.asarray(other_vel, dtype=F32).reshape(b, -1, 2)
+    other_mask = np.asarray(other_mask, dtype=bool).reshape(b, -1)
+    goal = world_to_robot(goal_world[:, None, :], pose)[:, 0]
+    nbr, nbr_mask = select_neighbours(pose, other_pos, other_vel, other_mask, spec)
+    return Observation(scan, goal, vel, nbr, nbr_mask)
+
+
+def scan_points(scan: np.ndarray, spec: ObservationSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Robot-frame points (B, beams, 2) [m] and mask (B, beams) of the newest frame."""
+    if scan.ndim == 3:
+        scan = scan[:, -1]
+    ang = spec.beam_angles().astype(scan.dtype)
+    pts = np.stack((scan * np.cos(ang), scan * np.sin(ang)), axis=-1)
+    mask = np.isfinite(scan) & (scan < spec.range_max - 1e-6)
+    return pts, mask
+
+
+def obstacles(obs: Observation, spec: ObservationSpec, robot_radius: float
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Scan points plus neighbour discs: points (B, M, 2), mask (B, M), margin (B, M) [m]."""
+    pts, mask = scan_points(obs.scan, spec)
+    margin = np.zeros(mask.shape, dtype=pts.dtype)
+    nbr_margin = np.full(obs.nbr_mask.shape, robot_radius, dtype=pts.dtype)
+    return (np.concatenate((pts, obs.nbr[..., :2]), 1), np.concatenate((mask, obs.nbr_mask), 1),
+            np.concatenate((margin, nbr_margin), 1))
+
+
+# -- APF (core/apf.py, Eq. 9-10) -----------------------------------------------------------------
+def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
+              r_safe: float, margin: np.ndarray | None = None,
+              min_distance: float = 0.02) -> np.ndarray:
+    """(B, n, 2) sum of the repulsive forces of Eq. 10 on every path point [m]."""
+    diff = path[:, :, None, :] - points[:, None, :, :]  # q - O
+    centre = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
+    d = centre if margin is None else centre - margin[:, None, :]
+    d = np.maximum(d, min_distance)
+    active = mask[:, None, :] & (d <= r_safe)
+    mag = np.where(active, (1.0 / d - 1.0 / r_safe) / np.square(d), 0.0).astype(path.dtype)
+    unit = diff / np.maximum(centre, 1e-9)[..., None]
+    return k_rep[:, None, None] * (mag[..., None] * unit).sum(axis=2)
+
+
+def apply_apf(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
+              r_safe: float, margin: np.ndarray | None = None,
+              max_shift: float = 0.3) -> np.ndarray:
+    """Move the path by the APF, each point's shift capped at ``max_shift`` [m]."""
+    shift = repulsion(path, points, mask, k_rep, r_safe, margin)
+    norm = np.sqrt(np.square(shift).sum(-1, keepdims=True))
+    shift = shift * np.minimum(max_shift / np.maximum(norm, max_shift), 1.0)
+    return path + shift
+
+
+# -- follower (core/follower.py) -----------------------------------------------------------------
+def lookahead_point(path: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
+    """Point (B, 2) at arc length ``lookahead`` along origin->q1->...->qn, and the length (B,)."""
+    b, n = path.shape[:2]
+    pts = np.concatenate((np.zeros_like(path[:, :1]), path), axis=1)
+    seg = pts[:, 1:] - pts[:, :-1]
+    seg_len = np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2)
+    cum = np.cumsum(seg_len, axis=1)
+    total = cum[:, -1]
+    s = np.minimum(np.asarray(lookahead, dtype=path.dtype), total)
+    idx = np.minimum((cum < s[:, None]).sum(1), n - 1)  # searchsorted, side 'left'
+    rows = np.arange(b)
+    before = np.where(idx > 0, cum[rows, np.maximum(idx - 1, 0)], 0.0).astype(path.dtype)
+    t = np.clip((s - before) / np.maximum(seg_len[rows, idx], 1e-9), 0.0, 1.0)
+    return pts[rows, idx] + t[:, None] * seg[rows, idx], total
+
+
+def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings()) -> np.ndarray:
+    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+    target, total = lookahead_point(path, settings.lookahead)
+    alpha = np.arctan2(target[:, 1], target[:, 0])
+    alpha = np.where(total > 1e-6, alpha, 0.0).astype(path.dtype)
+    w = np.clip(settings.k_heading * alpha, -settings.max_ang_vel, settings.max_ang_vel)
+    speed = np.clip(total / settings.lookahead, 0.0, 1.0)
+    v = settings.max_lin_vel * np.square(np.maximum(np.cos(alpha), 0.0)) * speed
+    return np.stack((v, w), axis=-1)
+
+
+def k_rep_used(settings: NavigatorSettings, k_policy: np.ndarray) -> np.ndarray:
+    """Return the APF coefficient per ``k_rep_mode`` (policy / scale / fixed) [m^3]."""
+    if settings.k_rep_mode == 'fixed':
+        return np.full_like(k_policy, settings.k_rep)
+    if settings.k_rep_mode == 'scale':
+        return k_policy * settings.k_rep
+    return k_policy
+
+
+# -- the pipeline ------------------------------------------------------------------------------
+@dataclass
+class ArrayDecision:
+    """What :meth:`Navigator.act <gnn_rl_nav.core.navigator.Navigator.act>` decides, as numpy."""
+
+    cmd: np.ndarray  # (B, 2) (v [m/s], w [rad/s])
+    path: np.ndarray  # (B, n, 2) the path followed, robot frame [m]
+    path_rl: np.ndarray  # (B, n, 2) the policy's path [m]
+    k_rep: np.ndarray  # (B,) coefficient used [m^3]
+    status: np.ndarray  # (B,) status codes (core.settings)
+    raw_action: np.ndarray  # (B, 2n+1)
+    goal_distance: np.ndarray  # (B,) [m]
+    neighbours_used: np.ndarray  # (B,) neighbours the policy saw
+    compute_ms: float  # wall-clock time of the batch [ms]
+
+
+class OnnxNavigator:
+    """The pipeline of :class:`~gnn_rl_nav.core.navigator.Navigator` on onnxruntime + numpy."""
+
+    backend = 'onnx'
+
+    def __init__(self, policy: OnnxPolicy, settings: NavigatorSettings = NavigatorSettings()):
+        self.policy = policy
+        self.settings = settings
+        self._refiner = None  # built on first use, again only when the solver changes
+
+    def with_settings(self, settings: NavigatorSettings) -> 'OnnxNavigator':
+        """Return a copy with other settings (same network; same refiner if the solver stays)."""
+        other = OnnxNavigator(self.policy, settings)
+        if self._refiner is not None and self._refiner.name == settings.refine_solver:
+            other._refiner = self._refiner
+        return other
+
+    def refiner(self):
+        """Return the refinement backend of ``settings.refine_solver`` (``sqp``: numpy + DAQP)."""
+        from gnn_rl_nav.core.refine import make_refiner  # torch only for 'dual'
+
+        if self._refiner is None or self._refiner.name != self.settings.refine_solver:
+            self._refiner = make_refiner(self.settings.refine_solver)
+        return self._refiner
+
+    def refine(self, path: np.ndarray, points: np.ndarray, mask: np.ndarray,
+               margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Refine each row (Eq. 11-15): the refined paths (B, n, 2) [m] and feasible (B,).
+
+        Row by row through the backend's numpy ``refine``, as the batched torch entry
+        (``core.refine.batch.refine_rows``) does it, feasibility judged on the float32
+        clearance like there.
+        """
+        refiner = self.refiner()
+        paths, clearance = [], []
+        for i in range(len(path)):
+            real = mask[i]
+            res = refiner.refine(path[i].astype(np.float64), points[i][real].astype(np.float64),
+                                 margin[i][real].astype(np.float64), self.settings.d_safe)
+            paths.append(res.path)
+            clearance.append(res.clearance)
+        refined = np.stack(paths).astype(path.dtype) if len(path) else path.copy()
+        clear = np.asarray(clearance, dtype=path.dtype).reshape(len(path))
+        return refined, clear >= -refiner.problem.feas_tol
+
+    def act(self, obs: Observation) -> ArrayDecision:
+        """Decide the command of every robot of the batch (``Navigator.act``'s rules)."""
+        t0 = time.perf_counter()
+        s = self.settings
+        b = len(obs.scan)
+        status = np.full(b, OK, dtype=np.int64)
+        finite = obs.finite_rows()
+        if not finite.all():
+            obs = obs.zero_rows(~finite)
+            status[~finite] = INVALID_INPUT
+        raw, path_rl, k_policy = self.policy.act(obs.scan, obs.goal, obs.vel, obs.nbr,
+                                                 obs.nbr_mask)
+        k_rep = k_rep_used(s, k_policy)
+        path = path_rl
+        if s.method != 'gnn-rl':
+            points, mask, margin = obstacles(obs, self.policy.config.obs, s.robot_radius)
+            path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift)
+            if s.method == 'gnn-rl-apf-lagrangian':
+                path, feasible = self.refine(path, points, mask, margin)
+                status[~feasible & (status == OK)] = REFINE_FAILED_STOP
+        cmd = follow(path, s.follower)
+        cmd[status == REFINE_FAILED_STOP, 0] = 0.0  # turn in place only
+        goal_distance = np.sqrt(np.square(obs.goal).sum(-1))
+        status[(goal_distance < s.goal_tolerance) & (status == OK)] = AT_GOAL
+        cmd[(status == AT_GOAL) | (status == INVALID_INPUT)] = 0.0
+        return ArrayDecision(cmd=cmd, path=path, path_rl=path_rl, k_rep=k_rep, status=status,
+                             raw_action=raw, goal_distance=goal_distance,
+                             neighbours_used=obs.nbr_mask.sum(1),
+                             compute_ms=(time.perf_counter() - t0) * 1e3)
+
+    def decide(self, obs: Observation) -> ArrayDecision:
+        """:meth:`act` (the name both backends answer to)."""
+        return self.act(obs)
+
+
+class TorchNavigator:
+    """:class:`~gnn_rl_nav.core.navigator.Navigator` behind the numpy interface of the node."""
+
+    backend = 'torch'
+
+    def __init__(self, navigator):
+        self.navigator = navigator
+        self.policy = navigator.policy
+        self.settings = navigator.settings
+
+    def with_settings(self, settings: NavigatorSettings) -> 'TorchNavigator':
+        from gnn_rl_nav.core.navigator import Navigator
+
+        return TorchNavigator(Navigator(self.policy, settings))
+
+    def decide(self, obs: Observation) -> ArrayDecision:
+        import torch
+
+        from gnn_rl_nav.core.observation import ObservationBatch
+
+        batch = ObservationBatch(*(torch.from_numpy(np.ascontiguousarray(x)) for x in (
+            obs.scan, obs.goal, obs.vel, obs.nbr, obs.nbr_mask)))
+        d = self.navigator.act(batch)
+        return ArrayDecision(
+            cmd=d.cmd.numpy(), path=d.path.numpy(), path_rl=d.path_rl.numpy(),
+            k_rep=d.k_rep.numpy(), status=d.status.numpy(), raw_action=d.raw_action.numpy(),
+            goal_distance=np.sqrt(np.square(obs.goal).sum(-1)),
+            neighbours_used=obs.nbr_mask.sum(1), compute_ms=d.compute_ms)
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load_navigator(policy_file: str | Path, settings: NavigatorSettings = NavigatorSettings(),
+                   inference: str = 'auto') -> tuple[OnnxNavigator | TorchNavigator, Path]:
+    """
+    Load a policy for the node with the chosen backend.
+
+    :param policy_file: a ``.pt`` (its exported ``.onnx`` is looked up beside it) or a ``.onnx``.
+    :param inference: ``onnx``: the ``.onnx`` (refused when missing or exported from another
+        ``.pt`` than the one beside it); ``torch``: the ``.pt`` with torch; ``auto``: ONNX when
+        the ``.onnx`` exists, else torch.
+    :return: the navigator and the file it runs.
+    :raises PolicyFileError: naming the file and what is wrong.
+    :raises ValueError: an unknown ``inference``.
+    """
+    if inference not in INFERENCE:
+        raise ValueError(f'inference must be one of {INFERENCE}, got {inference!r}')
+    path = Path(policy_file)
+    onnx_file = path if path.suffix == '.onnx' else onnx_beside(path)
+    pt_file = path.with_suffix('.pt')
+    if inference == 'torch' or (inference == 'auto' and not onnx_file.is_file()):
+        if path.suffix == '.onnx':
+            raise PolicyFileError(f'inference torch needs a .pt policy file, got {path}')
+        try:
+            from gnn_rl_nav.core.navigator import Navigator
+            from gnn_rl_nav.core.policy import GnnPolicy
+        except ImportError as exc:
+            raise PolicyFileError(
+                f'no exported policy {onnx_file} and torch is not installed ({exc}): run '
+                f'gnn-rl-nav export --policy {path} where torch is') from exc
+        return TorchNavigator(Navigator(GnnPolicy.load(path), settings)), path
+    if not onnx_file.is_file():
+        raise PolicyFileError(f'exported policy {onnx_file} does not exist (write it with '
+                              f'gnn-rl-nav export --policy {path})')
+    policy = OnnxPolicy.load(onnx_file)
+    if pt_file.is_file() and policy.source_sha256 not in (None, _sha256(pt_file)):
+        raise PolicyFileError(f'exported policy {onnx_file} was not exported from {pt_file} '
+                              f'(stale: run gnn-rl-nav export --policy {pt_file})')
+    return OnnxNavigator(policy, settings), onnx_file
+
+
+def warm_up(navigator: OnnxNavigator | TorchNavigator, spec: ObservationSpec) -> ArrayDecision:
+    """
+    Decide once on a synthetic observation (a wall ahead, so the refinement solves).
+
+    Loads the kernels and builds the solver now rather than in the first real tick; the
+    settings get exercised before they are accepted.
+    """
+    scan = np.full((1, spec.frames, spec.beams), spec.range_max, dtype=F32)
+    scan[..., np.arange(-3, 4) % spec.beams] = 0.35
+    none = np.zeros((1, 0, 2), dtype=F32)
+    obs = build_observation(scan, np.zeros((1, 3)), np.zeros((1, 2)), np.array([[2.0, 0.0]]),
+                            none, none, np.zeros((1, 0), dtype=bool), spec)
+    return navigator.decide(obs)
