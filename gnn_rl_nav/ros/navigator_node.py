@@ -72,6 +72,7 @@ from gnn_rl_nav.core.navigator import (
 )
 from gnn_rl_nav.core.observation import build_observation, ObservationSpec, ScanStack
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
+from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.params import describe, ParamSpec
 from gnn_rl_nav.ros.qos import (
@@ -542,7 +543,7 @@ class NavigatorNode(Node):
             'tick_ms': _num(self._tick_ms), 'tick_ms_max': _num(self._tick_ms_max),
             'ticks': self._ticks, 'overruns': self._overruns, 'bad_messages': dict(self._bad),
             **extra}
-        self._status_pub.publish(conv.status_msg(status))
+        self._status_pub.publish(String(data=NavigatorStatus.from_dict(status).to_json()))
 
     def stop_robot(self) -> None:
         """Best-effort zero command (at shutdown, while a goal is active)."""
