@@ -1,6 +1,7 @@
 # Parameters of the gnn_rl_nav navigator node (gnn_rl_nav/ros/navigator_node.py).
 # Keyed /** so one file serves every robot namespace (/tb3_0/navigator, /tb3_1/navigator, ...).
 # Per-robot values (initial_pose, robot_name) go on the command line or in the launch file.
+# A name here that the node does not declare refuses start-up (a misspelling names the nearest).
 # Floating-point parameters must be written with a decimal point (10.0, not 10): ROS 2
 # parameters are typed and an integer is refused for a double.
 /**:
@@ -12,17 +13,27 @@
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
     refine_solver: ipopt              # ipopt | dual
-    max_lin_vel: 0.22                 # [m/s] burger 0.22, waffle pi 0.26
-    max_ang_vel: 2.84                 # [rad/s] burger 2.84, waffle pi 1.82
-    robot_radius: 0.105               # [m] R_s, neighbours are discs of this radius
+    robot_model: burger               # burger | waffle_pi | custom: the hard limits (read-only)
+    max_lin_vel: 0.0                  # [m/s] 0 = the model's (burger 0.22, waffle pi 0.26)
+    max_ang_vel: 0.0                  # [rad/s] 0 = the model's (burger 2.84, waffle pi 1.82)
+    robot_radius: 0.0                 # [m] R_s, 0 = the model's (burger 0.105, waffle pi 0.22)
     goal_tolerance: 0.2               # [m] arrival radius
+    max_goal_distance: 50.0           # [m] farther goals are refused (and stop the robot)
+    stuck_timeout_s: 30.0             # [s] no progress this long: state stuck, robot stopped
+    stuck_progress_m: 0.1             # [m] progress = the goal distance shrank this much
     control_rate_hz: 10.0             # [Hz] control tick
     tick_on_scan: true                # also tick as soon as a scan arrives
     sensor_timeout_s: 0.5             # [s] older scan or odometry stops the robot
+    scan_memory_s: 3.0                # [s] returns kept as obstacles where later beams are empty
+    blind_fault_range: 2.5            # [m] all returns lost after one this near: blind, stop
     comm_radius: 3.5                  # [m] neighbours farther away are left out
     max_neighbours: 6                 # K nearest neighbours the policy sees
-    fleet_timeout_s: 1.0              # [s] older fleet states are dropped
+    fleet_timeout_s: 1.0              # [s] fleet states stamped longer ago (or ahead) are dropped
+    fleet_max_rate_hz: 30.0           # [Hz] most fleet states taken per robot name
+    fleet_max_names: 256              # most robot names kept (the nearest win)
+    fleet_max_speed: 0.6              # [m/s] fleet states moving faster are refused
+    phantom_tolerance: 0.3            # [m] neighbours the own scan refutes are ignored; 0 = off
     initial_pose: [0.0, 0.0, 0.0]     # [m, m, rad] where the odom frame starts in world_frame
-    robot_name: ''                    # '' = the namespace without '/'
-    world_frame: map                  # frame of goals, plan and /fleet/states
-    cmd_vel_stamped: true             # TwistStamped (Turtlebot3 on Jazzy); false: Twist
+    robot_name: ''                    # '' = the namespace without '/' (read-only)
+    world_frame: map                  # frame of goals, plan and /fleet/states (read-only)
+    cmd_vel_stamped: true             # TwistStamped (Turtlebot3 on Jazzy); false: Twist (r/o)

@@ -56,7 +56,9 @@ def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_
     ({'method': 'dwa'}, 'method'),
     ({'k_rep_mode': 'auto'}, 'k_rep_mode'),
     ({'refine_solver': 'osqp'}, 'refine_solver'),
-    ({'max_lin_vel': 0.0}, 'max_lin_vel'),
+    ({'max_lin_vel': 0.3}, 'max_lin_vel'),  # above the burger's 0.22 m/s
+    ({'max_ang_vel': 2.0, 'robot_model': 'waffle_pi'}, 'max_ang_vel'),  # waffle pi: 1.82
+    ({'robot_model': 'custom'}, 'robot_radius'),  # custom needs its numbers
     ({'sensor_timeout_s': 0.0}, 'sensor_timeout_s'),
     ({'initial_pose': [0.0, 1.0]}, 'initial_pose'),
     ({'comm_radius': 0.0}, 'comm_radius'),

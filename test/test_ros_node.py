@@ -105,17 +105,19 @@ def test_navigator__takes_a_latched_goal_published_before_it_started(ros, untrai
     assert msg['state'] in ('navigating', 'stopped')
 
 
-def test_navigator__plain_twist_when_not_stamped_and_stamped_again_live(ros, untrained_policy):
+def test_navigator__plain_twist_when_not_stamped_and_the_type_cannot_flip_live(
+        ros, untrained_policy):
     robot, _, status = start(ros, untrained_policy, drive=False, stamped=False,
                              cmd_vel_stamped=False)
     stamped = ros.new_session().record(TwistStamped, f'{NS}/cmd_vel')
     robot.send_goal(2.0, 1.0)
     wait_until(lambda: robot.cmds, 10.0, 'a plain Twist on cmd_vel')
-    assert stamped.messages() == []
     params = ParamClient(ros.session.node, f'{NS}/navigator')
-    [result] = params.set(cmd_vel_stamped=True)
-    assert result.successful, result.reason
-    stamped.wait_for(timeout=5.0, what='a TwistStamped after cmd_vel_stamped:=true')
+    [result] = params.set(cmd_vel_stamped=True)  # the base would lose its commands (issue 13)
+    assert not result.successful and 'read-only' in result.reason
+    n = len(robot.cmds)
+    wait_until(lambda: len(robot.cmds) > n + 3, 5.0, 'more plain Twists after the refusal')
+    assert stamped.messages() == []
 
 
 # -- safety stops ----------------------------------------------------------------------------
@@ -157,25 +159,22 @@ def test_navigator__bad_messages_are_counted_and_do_not_crash_it(ros, untrained_
                            range_min=0.12, range_max=3.5, ranges=[1.0] * 360)
     bad_odom = Odometry()
     bad_odom.pose.pose.position.x = math.nan
-    bad_goal = PoseStamped()
-    bad_goal.header.frame_id = 'odom'  # not the world frame: refused
     fleet = ros.session.node.create_publisher(Odometry, '/fleet/states', 10)
     wait_until(lambda: fleet.get_subscription_count() > 0, 10.0, 'a fleet subscriber')
-    want = {'scan': 2, 'odom': 1, 'goal': 1, 'fleet': 1}
+    want = {'scan': 2, 'odom': 1, 'fleet': 1}  # a refused goal stops it: test_ros_fault.py
 
     def counted():
         # Scans are best effort: publish again until every kind has been counted.
         robot.publish_raw_scan(short)
         robot.publish_raw_scan(nan_angles)
         robot.publish_raw_odom(bad_odom)
-        robot.goal_pub.publish(bad_goal)
         fleet.publish(Odometry())  # no robot name
         time.sleep(0.2)
         last = status.last()
         return last if all(last['bad_messages'][k] >= n for k, n in want.items()) else None
 
     msg = wait_until(counted, 10.0, f'every bad message counted ({want})')
-    assert msg['goal'] == [2.0, 0.0], 'a refused goal must not replace the goal'
+    assert msg['goal'] == [2.0, 0.0], 'bad sensor messages do not cancel the goal'
     t = time.monotonic()
     status.wait_for(state_is('navigating', 'stopped'), timeout=5.0, since=t + 0.5)
     assert proc.alive()

@@ -12,22 +12,31 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   writer), ``/fleet/states`` (Odometry, see :mod:`gnn_rl_nav.ros.conversions`);
 * out: ``cmd_vel`` (TwistStamped, or Twist when ``cmd_vel_stamped`` is false), ``plan``
   (Path in the world frame), ``navigator/status`` (String, JSON, every tick: ``state`` idle /
-  navigating / reached / stopped, ``reason``, ``tick_ms`` and ``tick_ms_max`` [ms],
+  navigating / reached / stopped / stuck, ``reason``, ``tick_ms`` and ``tick_ms_max`` [ms],
   ``overruns`` (ticks longer than the period), ``bad_messages`` per topic, ``fleet`` (robots
-  heard), ``stamp`` (header stamp of this tick's cmd_vel and plan), ``scan_stamp`` (newest
-  scan used), ``policy``, and while driving ``cmd``, ``k_rep``, ``core_ms``, ...),
-  ``/fleet/states`` (this robot's world-frame state, every tick while odometry is fresh).
+  used), ``phantoms``, ``fleet_refused``, ``holds``, ``stamp`` (header stamp of this tick's
+  cmd_vel and plan), ``scan_stamp`` (newest scan used), ``policy``, and while driving ``cmd``,
+  ``k_rep``, ``core_ms``, ...), ``/fleet/states`` (this robot's world-frame state, every tick
+  while odometry is fresh).
 
-A timer at ``control_rate_hz`` runs the tick; with ``tick_on_scan`` a new scan runs it at once
-(and re-phases the timer), so a command answers a scan within one compute time rather than
-up to one control period later. Callbacks convert and store; the tick calls the core
-(:class:`gnn_rl_nav.core.navigator.Navigator`) and publishes.
+Threads (a MultiThreadedExecutor): the control tick (timer at ``control_rate_hz``, and at once
+on each scan with ``tick_on_scan``) has its own callback group; sensors and goals another; the
+fleet states a third (a flood cannot delay the sensors); the watchdog a fourth. Callbacks
+convert, check with the ROS-free core and store; the tick builds the observation, calls the
+core (:class:`gnn_rl_nav.core.navigator.Navigator`) and publishes.
 
-Safety: no command while there is no goal; zero velocity, repeated every tick, while the scan or
-odometry is missing, invalid or older than ``sensor_timeout_s`` (a watchdog per sensor runs the
-tick when its reading expires, so the zero goes out then, not up to a control period later);
-zero on arrival and at shutdown (SIGINT / SIGTERM); a refinement that cannot keep ``d_safe``
-turns the robot in place (the core's decision). Bad messages are counted and logged
+Safety (the README's fault table): every command goes through
+:class:`gnn_rl_nav.core.command_gate.CommandGate`, which sends zero while the scan or odometry
+is older than ``sensor_timeout_s`` (by header stamp where the clock is plausible) or a hold is
+set (blind LiDAR: :mod:`gnn_rl_nav.core.scan_memory`; odometry jump:
+:mod:`gnn_rl_nav.core.goal_check`; shutdown) and clamps to the robot model's limits; its
+watchdog timer stops a moving robot within ``sensor_timeout_s`` + 0.1 s however long a tick
+takes. Remembered returns fill the beams that read no return. Fleet states pass
+:mod:`gnn_rl_nav.core.fleet_filter` (stamps, rates, jumps, name bound, phantom check against
+the own scan). Refused goals, goals beyond ``max_goal_distance`` and no progress for
+``stuck_timeout_s`` cancel the goal and stop the robot. Start-up refuses unknown parameters,
+params files without an entry for this node, YAML errors and bad remaps with one line (exit 2).
+SIGINT / SIGTERM send zero and exit within a second. Bad messages are counted and logged
 (throttled), never raised. Timers run on the steady clock.
 """
 
@@ -35,50 +44,57 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
+import os
 from pathlib import Path
 import signal
 import sys
+import threading
 import time
 
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rcl_interfaces.msg import (
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 import torch
 
-from gnn_rl_nav.core.follower import FollowerSettings
+from gnn_rl_nav.core.command_gate import CommandGate, reading_time
+from gnn_rl_nav.core.fleet_filter import FleetFilter, phantom_mask
+from gnn_rl_nav.core.goal_check import check_goal, OdometryCheck, OdometryLimits, ProgressMonitor
 from gnn_rl_nav.core.navigator import (
     AT_GOAL,
     default_policy_file,
     INVALID_INPUT,
-    K_REP_MODES,
-    METHODS,
     Navigator,
-    NavigatorSettings,
     REFINE_FAILED_STOP,
-    REFINE_SOLVERS,
 )
 from gnn_rl_nav.core.observation import build_observation, ObservationSpec, ScanStack
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
+from gnn_rl_nav.core.scan_memory import ScanMemory
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
-from gnn_rl_nav.ros.params import describe, ParamSpec
-from gnn_rl_nav.ros.qos import (
+from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of this module import
+    NodeSettings,
+    PARAMETER_NAMES,
+    PARAMETERS,
+    read_only_refusal,
+    settings_from_values,
+)
+from gnn_rl_nav.ros.params import check_command_line, describe, unknown_parameter_error
+from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module import
     CMD_QOS,
     FLEET_PUB_QOS,
-    FLEET_SUB_QOS,
     GOAL_LATCHED_QOS,
     GOAL_VOLATILE_QOS,
     PLAN_QOS,
@@ -89,121 +105,23 @@ from gnn_rl_nav.ros.qos import (
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
+# Read best effort (matches any writer), deep enough that a flood of other names between two
+# takes of the fleet thread does not push a real neighbour's state out of the reader's queue.
+FLEET_SUB_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           history=HistoryPolicy.KEEP_LAST)
 
-WATCHDOG_SLACK_S = 0.002  # [s] a watchdog fires this much after its reading expired
-SPIN_WAKE_S = 0.1  # [s] longest wait of the spin loop (a stop request is seen within it)
+WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
+SHUTDOWN_ACK_S = 0.3  # [s] longest wait for the base to acknowledge the last zero
+EXIT_CODE_CONFIG = 2  # a configuration mistake (the CLI's convention)
+# Test hook (the fault-matrix tests): every tick also spins the CPU this long [s], holding the
+# GIL as a slow Python tick would; unset on robots.
+BUSY_TICK_ENV = 'GNN_RL_NAV_TEST_BUSY_TICK_S'
 
 
-_NAV = NavigatorSettings()
-_FOL = FollowerSettings()
-PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec('method', _NAV.method, 'pipeline variant', choices=METHODS),
-    ParamSpec('policy', '', "policy file; '' = the shipped one for the method"),
-    ParamSpec('k_rep_mode', _NAV.k_rep_mode,
-              "APF coefficient source: 'policy' uses the policy's k_rep, 'scale' multiplies it "
-              "by k_rep, 'fixed' replaces it by k_rep", choices=K_REP_MODES),
-    ParamSpec('k_rep', _NAV.k_rep,
-              'APF coefficient: factor [-] (k_rep_mode scale) or coefficient [m^3] (fixed)',
-              0.0, 100.0),
-    ParamSpec('r_safe', _NAV.r_safe, 'APF safety radius R_safe (Eq. 9) [m]', 0.0, 5.0),
-    ParamSpec('d_safe', _NAV.d_safe,
-              'clearance every refined path segment keeps from scan points and neighbours '
-              '(Eq. 12) [m], > 0', 0.0, 2.0),
-    ParamSpec('refine_solver', _NAV.refine_solver, 'refinement backend', choices=REFINE_SOLVERS),
-    ParamSpec('max_lin_vel', _FOL.max_lin_vel, 'largest forward speed [m/s], > 0', 0.0, 2.0),
-    ParamSpec('max_ang_vel', _FOL.max_ang_vel, 'largest turn rate [rad/s], > 0', 0.0, 10.0),
-    ParamSpec('robot_radius', _NAV.robot_radius,
-              'robot radius R_s [m]; neighbours are discs of this radius', 0.0, 2.0),
-    ParamSpec('goal_tolerance', _NAV.goal_tolerance, 'arrival radius [m], > 0', 0.0, 5.0),
-    ParamSpec('control_rate_hz', 10.0, 'tick rate of the control loop [Hz]', 1.0, 100.0),
-    ParamSpec('tick_on_scan', True,
-              'also run the tick as soon as a scan arrives (lowest scan-to-command latency)'),
-    ParamSpec('sensor_timeout_s', 0.5, 'scan or odometry older than this stops the robot [s]',
-              0.0, 10.0),
-    ParamSpec('comm_radius', ObservationSpec().comm_radius,
-              'neighbours farther than this are left out [m]', 0.0, 50.0),
-    ParamSpec('max_neighbours', ObservationSpec().max_neighbours,
-              'K, the most neighbours the policy sees [-]', 0, 64),
-    ParamSpec('fleet_timeout_s', 1.0, 'fleet states older than this are dropped [s]',
-              0.0, 60.0),
-    ParamSpec('initial_pose', [0.0, 0.0, 0.0],
-              'where the odom frame starts in the world frame: [x [m], y [m], yaw [rad]]'),
-    ParamSpec('robot_name', '',
-              "name on /fleet/states; '' = the namespace without '/' (else the node name)"),
-    ParamSpec('world_frame', 'map', 'shared world frame of goals, plan and fleet states'),
-    ParamSpec('cmd_vel_stamped', True,
-              'publish geometry_msgs/TwistStamped (Turtlebot3 on Jazzy); false: Twist'),
-)
-PARAMETER_NAMES = tuple(p.name for p in PARAMETERS)
-
-
-@dataclass(frozen=True)
-class NodeSettings:
-    """Everything the parameters decide; built (and validated) from their values at once."""
-
-    navigator: NavigatorSettings
-    policy: str  # as given; '' = the shipped one
-    control_rate_hz: float  # [Hz]
-    tick_on_scan: bool
-    sensor_timeout_s: float  # [s]
-    comm_radius: float  # [m]
-    max_neighbours: int
-    fleet_timeout_s: float  # [s]
-    initial_pose: tuple[float, float, float]  # [m, m, rad]
-    robot_name: str
-    world_frame: str
-    cmd_vel_stamped: bool
-
-    @property
-    def period(self) -> float:
-        """Control period [s]."""
-        return 1.0 / self.control_rate_hz
-
-
-
-def settings_from_values(values: dict, default_name: str) -> NodeSettings:
-    """
-    Build and validate the settings from parameter values.
-
-    :param values: parameter name -> value, for every name of :data:`PARAMETERS`.
-    :param default_name: the robot name to use when ``robot_name`` is ''.
-    :raises ValueError: saying which value is wrong and why.
-    """
-    follower = FollowerSettings(max_lin_vel=values['max_lin_vel'],
-                                max_ang_vel=values['max_ang_vel'])
-    nav = NavigatorSettings(
-        method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
-        r_safe=values['r_safe'], d_safe=values['d_safe'],
-        refine_solver=values['refine_solver'], robot_radius=values['robot_radius'],
-        goal_tolerance=values['goal_tolerance'], follower=follower)
-    rate = float(values['control_rate_hz'])
-    if not (math.isfinite(rate) and rate > 0):
-        raise ValueError(f'control_rate_hz must be > 0 [Hz], got {rate}')
-    timeout = float(values['sensor_timeout_s'])
-    if not (math.isfinite(timeout) and timeout > 0):
-        raise ValueError(f'sensor_timeout_s must be > 0 [s], got {timeout}')
-    fleet_timeout = float(values['fleet_timeout_s'])
-    if not fleet_timeout > 0:
-        raise ValueError(f'fleet_timeout_s must be > 0 [s], got {fleet_timeout}')
-    pose = tuple(float(v) for v in values['initial_pose'])
-    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
-        raise ValueError(f'initial_pose must be 3 finite numbers [x, y, yaw], got {list(pose)}')
-    name = values['robot_name'].strip('/') or default_name
-    if not name:
-        raise ValueError('robot_name is empty and the node has no namespace to take it from')
-    world_frame = values['world_frame'].strip()
-    if not world_frame:
-        raise ValueError('world_frame must not be empty')
-    # ObservationSpec checks comm_radius and max_neighbours.
-    ObservationSpec(comm_radius=values['comm_radius'], max_neighbours=values['max_neighbours'])
-    return NodeSettings(
-        navigator=nav, policy=values['policy'].strip(), control_rate_hz=rate,
-        tick_on_scan=bool(values['tick_on_scan']), sensor_timeout_s=timeout,
-        comm_radius=float(values['comm_radius']), max_neighbours=int(values['max_neighbours']),
-        fleet_timeout_s=fleet_timeout, initial_pose=pose, robot_name=name,
-        world_frame=world_frame, cmd_vel_stamped=bool(values['cmd_vel_stamped']))
+class ConfigError(ValueError):
+    """A configuration mistake found at start-up (one line, exit 2)."""
 
 
 def resolve_policy_file(policy: str, method: str) -> Path:
@@ -276,6 +194,19 @@ def _num(x: float | None, digits: int = 3) -> float | None:
     return round(float(x), digits)
 
 
+def _same(a, b) -> bool:
+    """Parameter values equal (a double array may come as array.array or list)."""
+    if isinstance(a, (str, bool, int, float)) or isinstance(b, (str, bool, int, float)):
+        return a == b
+    return list(a) == list(b)
+
+
+def _busy(seconds: float) -> None:
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+
+
 class NavigatorNode(Node):
     """One robot's navigator (see the module docstring)."""
 
@@ -283,22 +214,32 @@ class NavigatorNode(Node):
         super().__init__(NODE_NAME)
         for spec in PARAMETERS:
             self.declare_parameter(spec.name, spec.default, describe(spec))
+        unknown = unknown_parameter_error(self._parameter_overrides, PARAMETER_NAMES)
+        if unknown:
+            raise ConfigError(unknown)
         # robot_name '' = the namespace without '/' (the node's name when there is none).
         self._default_name = self.get_namespace().strip('/') or self.get_name()
         settings = settings_from_values(self._parameter_values(), self._default_name)
         self._pipe = build_pipeline(settings)
-        self._scans = ScanStack(self._pipe.spec)
+        self._busy_s = float(os.environ.get(BUSY_TICK_ENV, '0') or 0)
 
-        # State written by callbacks; read by the tick. Times are time.monotonic() [s].
-        self._scan_time: float | None = None
+        # State written by callbacks and read by the tick, under _lock. Times: time.monotonic().
+        self._lock = threading.RLock()
+        self._scans = ScanStack(self._pipe.spec)
+        self._memory = ScanMemory(self._pipe.spec, settings.memory)
         self._scan_stamp: float | None = None
         self._odom: tuple[conv.Pose2D, tuple[float, float]] | None = None
-        self._odom_time: float | None = None
+        self._odom_check = OdometryCheck(OdometryLimits(settings.robot.max_lin_vel,
+                                                        settings.robot.max_ang_vel))
         self._goal: tuple[float, float] | None = None
         self._goal_key: tuple | None = None
         self._goal_key_time = -math.inf
         self._reached: tuple[float, float] | None = None
-        self._fleet: dict[str, tuple[float, conv.FleetState]] = {}
+        self._ended = ''  # why the last goal ended without arrival (refused, stuck)
+        self._ended_state = ''
+        self._progress = ProgressMonitor(settings.stuck_timeout_s, settings.stuck_progress_m)
+        self._fleet_lock = threading.Lock()
+        self._fleet = FleetFilter(settings.robot_name, settings.fleet)
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
@@ -307,30 +248,43 @@ class NavigatorNode(Node):
         self._last_tick = -math.inf
         self._last_state = ''
 
-        self._cmd_pub = self._make_cmd_publisher(settings.cmd_vel_stamped)
+        self._cmd_pub = self.create_publisher(
+            TwistStamped if settings.cmd_vel_stamped else Twist, 'cmd_vel', CMD_QOS)
+        self._gate = CommandGate(self._send_cmd, settings.robot.max_lin_vel,
+                                 settings.robot.max_ang_vel, settings.sensor_timeout_s)
         self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS)
         self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
-        self.create_subscription(LaserScan, 'scan', self._on_scan, SENSOR_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_QOS)
+        tick_group, sensor_group, fleet_group, watchdog_group = (
+            MutuallyExclusiveCallbackGroup() for _ in range(4))
+        self.create_subscription(LaserScan, 'scan', self._on_scan, SENSOR_QOS,
+                                 callback_group=sensor_group)
+        self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_QOS,
+                                 callback_group=sensor_group)
         # RViz's volatile goal writer cannot match the latched reader: that is expected, so the
         # latched one does not warn about it (the volatile reader takes those goals).
         self.create_subscription(
             PoseStamped, 'goal_pose', self._on_goal, GOAL_LATCHED_QOS,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _: None))
-        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS)
-        self.create_subscription(Odometry, FLEET_TOPIC, self._on_fleet, FLEET_SUB_QOS)
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _: None),
+            callback_group=sensor_group)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS,
+                                 callback_group=sensor_group)
+        self.create_subscription(Odometry, FLEET_TOPIC, self._on_fleet, FLEET_SUB_QOS,
+                                 callback_group=fleet_group)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self.create_timer(settings.period, self._on_timer, clock=steady)
-        # Watchdogs: reset by every good reading, they fire when one expires.
-        self._watchdogs = [self.create_timer(settings.sensor_timeout_s + WATCHDOG_SLACK_S,
-                                             self._tick, clock=steady) for _ in range(2)]
-        self._scan_watchdog, self._odom_watchdog = self._watchdogs
+        self._timer = self.create_timer(settings.period, self._on_timer, clock=steady,
+                                        callback_group=tick_group)
+        self._scan_ready = self.create_guard_condition(self._on_scan_ready,
+                                                       callback_group=tick_group)
+        self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady,
+                          callback_group=watchdog_group)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'{settings.robot_name}: {settings.navigator.method} with policy '
-            f'{self._pipe.policy_file}, {settings.control_rate_hz:g} Hz, initial_pose '
-            f'{list(settings.initial_pose)} in {settings.world_frame!r}')
+            f'{self._pipe.policy_file}, {settings.robot_model} limits '
+            f'{settings.robot.max_lin_vel:g} m/s {settings.robot.max_ang_vel:g} rad/s, '
+            f'{settings.control_rate_hz:g} Hz, initial_pose {list(settings.initial_pose)} in '
+            f'{settings.world_frame!r}')
 
     # -- parameters -------------------------------------------------------------------------
     def _parameter_values(self, changes=()) -> dict:
@@ -340,93 +294,168 @@ class NavigatorNode(Node):
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         """Validate by building the new pipeline; apply it whole, or refuse and change nothing."""
+        current = self._parameter_values()
         try:
+            for p in params:
+                if p.name in current and not _same(p.value, current[p.name]):
+                    refusal = read_only_refusal(p.name)
+                    if refusal:
+                        raise ValueError(refusal)
             settings = settings_from_values(self._parameter_values(params), self._default_name)
             pipe = build_pipeline(settings, self._pipe)
         except (ValueError, PolicyFileError) as exc:  # PolicyFileError is a ValueError too
             self.get_logger().warning(f'refused parameter change: {exc}')
             return SetParametersResult(successful=False, reason=str(exc))
         old = self._pipe.settings
-        if pipe.spec.beams != self._pipe.spec.beams or pipe.spec.frames != self._pipe.spec.frames:
-            self._scans = ScanStack(pipe.spec)
-            self._scan_time = None
-        if settings.cmd_vel_stamped != old.cmd_vel_stamped:
-            self.destroy_publisher(self._cmd_pub)
-            self._cmd_pub = self._make_cmd_publisher(settings.cmd_vel_stamped)
+        with self._lock:
+            if (pipe.spec.beams, pipe.spec.frames) != (self._pipe.spec.beams,
+                                                       self._pipe.spec.frames):
+                self._scans = ScanStack(pipe.spec)
+                self._memory = ScanMemory(pipe.spec, settings.memory)
+                self._gate.invalidate('scan')
+            self._memory.settings = settings.memory
+            self._progress.stuck_timeout_s = settings.stuck_timeout_s
+            self._progress.progress_m = settings.stuck_progress_m
+            self._pipe = pipe
+        with self._fleet_lock:
+            self._fleet.settings = settings.fleet
+        self._gate.sensor_timeout_s = settings.sensor_timeout_s
         if settings.control_rate_hz != old.control_rate_hz:
             self._timer.timer_period_ns = int(settings.period * 1e9)
-        if settings.sensor_timeout_s != old.sensor_timeout_s:
-            period_ns = int((settings.sensor_timeout_s + WATCHDOG_SLACK_S) * 1e9)
-            for watchdog in self._watchdogs:
-                watchdog.timer_period_ns = period_ns
-                watchdog.reset()
-        self._pipe = pipe
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{p.name}={p.value}' for p in params))
         return SetParametersResult(successful=True)
 
-    # -- callbacks: convert and store -------------------------------------------------------
+    # -- callbacks: convert, check and store ------------------------------------------------
     def _bad_message(self, topic: str, exc: Exception) -> None:
         self._bad[topic] += 1
         self.get_logger().warning(
             f'bad {topic} message ({self._bad[topic]} so far): {exc}',
             throttle_duration_sec=LOG_THROTTLE_S)
 
+    def _ros_now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
     def _on_scan(self, msg: LaserScan) -> None:
+        arrival = time.monotonic()
+        pipe = self._pipe
         try:
-            beams = conv.scan_to_beams(msg, self._pipe.spec)
+            beams = conv.scan_to_beams(msg, pipe.spec)
         except ValueError as exc:
-            self._scan_time = None  # invalid: the next tick stops the robot
-            self._scans.clear()
+            with self._lock:
+                self._scans.clear()  # invalid: the robot stops until a good scan
+            self._gate.invalidate('scan')
             self._bad_message('scan', exc)
             return
-        self._scans.push(beams)
-        self._scan_time = time.monotonic()
-        self._scan_watchdog.reset()
-        self._scan_stamp = conv.stamp_to_sec(msg.header.stamp)
-        if self._pipe.settings.tick_on_scan:
-            self._tick()
-            self._timer.reset()
+        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(msg.header.stamp))
+        with self._lock:
+            odom_pose = None if self._odom is None else self._odom[0]
+            check = self._memory.observe(beams, odom_pose, taken)
+            self._scans.push(beams)
+            self._scan_stamp = conv.stamp_to_sec(msg.header.stamp)
+        if check.fault:
+            self._gate.hold('blind', check.reason)
+        else:
+            self._gate.release('blind')
+        self._gate.mark('scan', taken)
+        if pipe.settings.tick_on_scan:
+            self._scan_ready.trigger()
 
     def _on_odom(self, msg: Odometry) -> None:
+        arrival = time.monotonic()
         try:
-            self._odom = conv.odom_to_pose_twist(msg)
+            pose, vel = conv.odom_to_pose_twist(msg)
         except ValueError as exc:
-            self._odom = None
-            self._odom_time = None
+            with self._lock:
+                self._odom = None
+            self._gate.invalidate('odom')
             self._bad_message('odom', exc)
             return
-        self._odom_time = time.monotonic()
-        self._odom_watchdog.reset()
+        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(msg.header.stamp))
+        jumped = self._odom_check.update(pose, taken)
+        if jumped:
+            with self._lock:
+                self._memory.clear()  # its points were placed with the odometry now refused
+            self._gate.hold('odom', jumped)
+            return
+        self._gate.release('odom')
+        with self._lock:
+            self._odom = (pose, vel)
+        self._gate.mark('odom', taken)
+
+    def _world_pose(self, settings: NodeSettings):
+        with self._lock:
+            odom = self._odom
+        return None if odom is None else conv.compose_pose(settings.initial_pose, odom[0])
+
+    def _end_goal(self, state: str, reason: str) -> None:
+        """Cancel the goal and stop: a refused goal, a stuck robot."""
+        with self._lock:
+            self._goal, self._reached = None, None
+            self._ended_state, self._ended = state, reason
+        self._gate.stop()
+        self.get_logger().warning(f'{state}: {reason}')
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        s = self._pipe.settings
         try:
-            goal = conv.goal_to_world(msg, self._pipe.settings.world_frame)
+            goal = conv.goal_to_world(msg, s.world_frame)
         except ValueError as exc:
             self._bad_message('goal', exc)
+            self._end_goal('stopped', f'goal refused, previous goal cancelled: {exc}')
             return
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec, goal)
         now = time.monotonic()
         if key == self._goal_key and now - self._goal_key_time < GOAL_DUPLICATE_S:
             return  # the same message through the other goal subscription
         self._goal_key, self._goal_key_time = key, now
-        self._goal, self._reached = goal, None
+        why = check_goal(goal, self._world_pose(s), s.max_goal_distance)
+        if why:
+            self._end_goal('stopped', f'goal refused, previous goal cancelled: {why}')
+            return
+        with self._lock:
+            self._goal, self._reached, self._ended, self._ended_state = goal, None, '', ''
+            self._progress.reset(now)
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
     def _on_fleet(self, msg: Odometry) -> None:
+        if msg.child_frame_id == self._fleet.own_name:
+            return  # own echo: the cheapest check first
         try:
             state = conv.fleet_state_from_msg(msg)
         except ValueError as exc:
             self._bad_message('fleet', exc)
             return
-        if state.name != self._pipe.settings.robot_name:
-            self._fleet[state.name] = (time.monotonic(), state)
+        now = self._ros_now()
+        with self._fleet_lock:
+            self._fleet.offer(state, now)
 
     # -- the tick ---------------------------------------------------------------------------
     def _on_timer(self) -> None:
         if time.monotonic() - self._last_tick < 0.5 * self._pipe.settings.period:
             return  # a scan just ran the tick
         self._tick()
+
+    def _on_scan_ready(self) -> None:
+        self._tick()
+        self._timer.reset()
+
+    def _on_watchdog(self) -> None:
+        if self._gate.watchdog(time.monotonic()):
+            reasons = self._gate.holds() + self._gate.stale(time.monotonic())
+            self.get_logger().warning(f'watchdog stop: {"; ".join(reasons)}',
+                                      throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _snapshot(self, spec: ObservationSpec, now: float) -> tuple:
+        """Copy what the tick needs under the lock: goal, odometry, scans (memory filled in)."""
+        with self._lock:
+            goal, odom = self._goal, self._odom
+            scans, filled = None, 0
+            if self._scans.ready and self._scans.array.shape == (spec.frames, spec.beams):
+                scans = self._scans.array.copy()
+                if odom is not None:
+                    scans[-1], filled = self._memory.fill(scans[-1], odom[0], now)
+            return goal, odom, scans, filled, len(self._memory)
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
@@ -435,29 +464,48 @@ class NavigatorNode(Node):
         pipe = self._pipe
         s = pipe.settings
         stamp = self.get_clock().now().to_msg()
+        goal, odom, scans, filled, remembered = self._snapshot(pipe.spec, now)
+        blocked = self._gate.holds() + self._gate.stale(now)
+        scan_age = self._gate.age('scan', now)
+        if scan_age is None or scan_age >= s.sensor_timeout_s:
+            with self._lock:
+                self._scans.clear()  # old frames must not fill the stack when scans return
         pose = vel = None
-        if self._odom is not None and self._odom_time is not None \
-                and now - self._odom_time < s.sensor_timeout_s:
-            odom_pose, vel = self._odom
-            pose = conv.compose_pose(s.initial_pose, odom_pose)
-        neighbours = self._fresh_neighbours(now, s.fleet_timeout_s)
-        extra: dict = {}
-        if self._goal is None:
-            state = 'reached' if self._reached is not None else 'idle'
-            reason = 'goal reached, waiting for a new goal' if self._reached else 'no goal'
-        else:
-            stale = self._stale_reasons(now, s, pose is not None)
-            if stale:
-                self._publish_cmd(0.0, 0.0, stamp)
-                state, reason = 'stopped', '; '.join(stale)
+        if odom is not None and self._gate.age('odom', now) is not None \
+                and self._gate.age('odom', now) < s.sensor_timeout_s:
+            pose, vel = conv.compose_pose(s.initial_pose, odom[0]), odom[1]
+        neighbours, phantoms = self._neighbours(pose, scans, s)
+        extra: dict = {'memory_points': remembered, 'memory_filled': filled}
+        if goal is None:
+            if self._ended:
+                state, reason = self._ended_state, self._ended
+            elif self._reached is not None:
+                state, reason = 'reached', 'goal reached, waiting for a new goal'
             else:
-                try:
-                    state, reason, extra = self._decide(pipe, pose, vel, neighbours, stamp)
-                except Exception as exc:  # noqa: BLE001 - a robot must stop, not crash
-                    self._publish_cmd(0.0, 0.0, stamp)
-                    state, reason = 'stopped', f'internal error: {exc!r}'
-                    self.get_logger().error(f'tick failed: {exc!r}',
-                                            throttle_duration_sec=LOG_THROTTLE_S)
+                state, reason = 'idle', 'no goal'
+        elif blocked or scans is None or pose is None:
+            self._gate.send(0.0, 0.0, now)
+            self._progress.hold(now)
+            state, reason = 'stopped', '; '.join(blocked) or 'no valid scan'
+        else:
+            try:
+                if self._busy_s > 0:
+                    _busy(self._busy_s)
+                state, reason, extra = self._decide(pipe, goal, scans, pose, vel, neighbours,
+                                                    stamp, extra)
+            except Exception as exc:  # noqa: BLE001 - a robot must stop, not crash
+                self._gate.send(0.0, 0.0, now)
+                state, reason = 'stopped', f'internal error: {exc!r}'
+                self.get_logger().error(f'tick failed: {exc!r}',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
+            turning = state == 'stopped' and 'd_safe' in reason  # the robot's own doing
+            if state == 'navigating' or turning:
+                stuck = self._progress.update(extra.get('goal_distance') or 0.0, now)
+                if stuck:
+                    self._end_goal('stuck', stuck + '; goal cancelled')
+                    state, reason = 'stuck', self._ended
+            elif state == 'stopped':
+                self._progress.hold(now)
         if pose is not None:  # after cmd_vel: the command goes out first
             self._fleet_pub.publish(conv.fleet_state_to_msg(
                 s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
@@ -467,31 +515,33 @@ class NavigatorNode(Node):
         self._tick_ms_max = max(self._tick_ms_max, self._tick_ms)
         if self._tick_ms > s.period * 1e3:
             self._overruns += 1
+        extra['phantoms'] = phantoms
         self._publish_status(state, reason, pose, neighbours, stamp, extra)
         if state != self._last_state:
             self.get_logger().info(f'{state}: {reason}')
             self._last_state = state
 
-    def _stale_reasons(self, now: float, s: NodeSettings, odom_ok: bool) -> list[str]:
-        reasons = []
-        if self._scan_time is None or not self._scans.ready:
-            reasons.append('no valid scan')
-        elif now - self._scan_time >= s.sensor_timeout_s:
-            reasons.append(f'scan stale ({now - self._scan_time:.2f} s old, '
-                           f'sensor_timeout_s {s.sensor_timeout_s:g})')
-            self._scans.clear()  # old frames must not fill the stack when scans return
-            self._scan_time = None
-        if not odom_ok:
-            age = '' if self._odom_time is None else f' ({now - self._odom_time:.2f} s old)'
-            reasons.append(f'no valid odometry{age}')
-        return reasons
+    def _neighbours(self, pose, scans, s: NodeSettings) -> tuple[list, list[str]]:
+        """Fleet states the robot uses (nearest first) and the phantoms its scan refutes."""
+        if pose is None:
+            return [], []
+        now = self._ros_now()
+        with self._fleet_lock:
+            self._fleet.set_own_position(pose[:2])
+            near = self._fleet.neighbours(pose[:2], now)
+        if not near or scans is None or s.phantom_tolerance <= 0:
+            return near, []
+        c, sn = math.cos(pose[2]), math.sin(pose[2])
+        rel = [(c * (n.pose[0] - pose[0]) + sn * (n.pose[1] - pose[1]),
+                -sn * (n.pose[0] - pose[0]) + c * (n.pose[1] - pose[1])) for n in near]
+        spec = self._pipe.spec
+        fake = phantom_mask(rel, scans[-1], s.navigator.robot_radius, spec.range_min,
+                            spec.range_max, s.phantom_tolerance)
+        return ([n for n, f in zip(near, fake, strict=True) if not f],
+                [n.name for n, f in zip(near, fake, strict=True) if f])
 
-    def _fresh_neighbours(self, now: float, timeout: float) -> list[conv.FleetState]:
-        for name in [n for n, (t, _) in self._fleet.items() if now - t > timeout]:
-            del self._fleet[name]
-        return [state for _, state in self._fleet.values()]
-
-    def _decide(self, pipe: Pipeline, pose, vel, neighbours, stamp) -> tuple[str, str, dict]:
+    def _decide(self, pipe: Pipeline, goal, scans, pose, vel, neighbours, stamp,
+                extra: dict) -> tuple[str, str, dict]:
         """Observation -> core -> cmd_vel and plan; returns (state, reason, status extras)."""
         m = len(neighbours)
         other_pos = torch.tensor([n.pose[:2] for n in neighbours],
@@ -499,22 +549,25 @@ class NavigatorNode(Node):
         other_vel = torch.tensor([n.velocity for n in neighbours],
                                  dtype=torch.float32).reshape(1, m, 2)
         obs = build_observation(
-            torch.from_numpy(self._scans.array)[None],
+            torch.from_numpy(scans)[None],
             torch.tensor([pose], dtype=torch.float32), torch.tensor([vel], dtype=torch.float32),
-            torch.tensor([self._goal], dtype=torch.float32), other_pos, other_vel,
+            torch.tensor([goal], dtype=torch.float32), other_pos, other_vel,
             torch.ones(1, m, dtype=torch.bool), pipe.spec)
         decision = pipe.navigator.act(obs)
         v, w = (float(x) for x in decision.cmd[0])
         code = int(decision.status[0])
-        self._publish_cmd(v, w, stamp)
+        v, w = self._gate.send(v, w, time.monotonic())  # zero if the data expired meanwhile
         self._plan_pub.publish(conv.path_to_msg(
             decision.path[0].numpy(), pose, pipe.settings.world_frame, stamp))
-        extra = {'cmd': [_num(v), _num(w)], 'k_rep': _num(float(decision.k_rep[0]), 6),
+        extra = {**extra, 'cmd': [_num(v), _num(w)],
+                 'k_rep': _num(float(decision.k_rep[0]), 6),
                  'core_ms': _num(decision.compute_ms),
                  'neighbours_used': int(obs.nbr_mask.sum()),
                  'goal_distance': _num(float(torch.linalg.vector_norm(obs.goal[0])))}
         if code == AT_GOAL:
-            self._reached, self._goal = self._goal, None
+            with self._lock:
+                if self._goal == goal:
+                    self._reached, self._goal = goal, None
             return 'reached', 'within goal_tolerance of the goal', extra
         if code == REFINE_FAILED_STOP:
             return 'stopped', 'refinement cannot keep d_safe: turning in place', extra
@@ -523,16 +576,17 @@ class NavigatorNode(Node):
         return 'navigating', 'following the refined path', extra
 
     # -- publishing -------------------------------------------------------------------------
-    def _make_cmd_publisher(self, stamped: bool):
-        return self.create_publisher(TwistStamped if stamped else Twist, 'cmd_vel', CMD_QOS)
-
-    def _publish_cmd(self, v: float, w: float, stamp) -> None:
+    def _send_cmd(self, v: float, w: float) -> None:
+        """Publish one command (only the gate calls this: it clamps and checks first)."""
         self._cmd_pub.publish(conv.twist_msg(
-            v, w, self._pipe.settings.cmd_vel_stamped, stamp, BASE_FRAME))
+            v, w, self._pipe.settings.cmd_vel_stamped, self.get_clock().now().to_msg(),
+            BASE_FRAME))
 
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,
                         extra: dict) -> None:
         goal = self._goal or self._reached
+        with self._fleet_lock:
+            refused = {k: v for k, v in self._fleet.refused.items() if v}
         status = {
             'robot': self._pipe.settings.robot_name, 'state': state, 'reason': reason,
             'policy': str(self._pipe.policy_file),
@@ -542,37 +596,56 @@ class NavigatorNode(Node):
             'stamp': _num(conv.stamp_to_sec(stamp), 9), 'scan_stamp': _num(self._scan_stamp, 9),
             'tick_ms': _num(self._tick_ms), 'tick_ms_max': _num(self._tick_ms_max),
             'ticks': self._ticks, 'overruns': self._overruns, 'bad_messages': dict(self._bad),
-            **extra}
+            'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
+            'fleet_refused': refused, **extra}
         self._status_pub.publish(String(data=NavigatorStatus.from_dict(status).to_json()))
 
     def stop_robot(self) -> None:
-        """Best-effort zero command (at shutdown, while a goal is active)."""
-        if self._goal is not None:
-            self._publish_cmd(0.0, 0.0, self.get_clock().now().to_msg())
-            self._cmd_pub.wait_for_all_acked(Duration(seconds=0.5))
+        """Shutdown: zero now and for good (the tick thread may still be running)."""
+        self._gate.hold('shutdown', 'shutting down')
+        if self._gate.moving or self._goal is not None:
+            self._gate.stop()
+            self._cmd_pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_S))
+
+
+def _fatal(text: str) -> None:
+    """One line on stderr, as rclpy's logger would print it, and nothing else."""
+    print(f'[FATAL] [{NODE_NAME}]: cannot start: {text}', file=sys.stderr, flush=True)
 
 
 def main(args=None) -> int:
     """Entry point of ``ros2 run gnn_rl_nav navigator``; returns the exit status."""
+    problem = check_command_line(sys.argv if args is None else args, NODE_NAME)
+    if problem:
+        _fatal(problem)
+        return EXIT_CODE_CONFIG
     torch.set_num_threads(1)  # B = 1: threads cost more than they bring, and robots are small
-    # rclpy's signal handlers shut the context down before the robot could be told to stop, and
-    # a KeyboardInterrupt raised inside a pybind call comes out as a RuntimeError: SIGINT and
-    # SIGTERM only ask the spin loop to end; then a zero command goes out, then shutdown.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = []
+    # rclpy's signal handlers shut the context down before the robot could be told to stop:
+    # SIGINT and SIGTERM only wake the main thread; it sends the zero, then shuts down.
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's RCLError on arguments it cannot parse
+        _fatal(str(exc).split(', at ')[0].removeprefix('failed to initialize rcl: '))
+        return EXIT_CODE_CONFIG
+    stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: stop.append(signum))
-    node = None
+        signal.signal(sig, lambda signum, _frame: stop.set())
+    node = spinner = None
+    executor = MultiThreadedExecutor(num_threads=6)
     try:
         try:
             node = NavigatorNode()
-        except (PolicyFileError, ParameterException, ValueError) as exc:
-            rclpy.logging.get_logger(NODE_NAME).fatal(f'cannot start: {exc}')
+        except PolicyFileError as exc:
+            _fatal(str(exc))
             return 1
-        executor = SingleThreadedExecutor()
+        except (ConfigError, ParameterException, ValueError) as exc:
+            _fatal(str(exc).splitlines()[0])
+            return EXIT_CODE_CONFIG
         executor.add_node(node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=SPIN_WAKE_S)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive():
+            pass
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -581,8 +654,19 @@ def main(args=None) -> int:
                 node.stop_robot()
             except Exception:  # noqa: BLE001 - the context may already be shut down
                 pass
+        # A tick in progress may take a while: wait a little for it, else leave without it
+        # (the zero is out and the gate sends nothing else).
+        clean = spinner is None or executor.shutdown(timeout_sec=SHUTDOWN_ACK_S)
+        if clean and node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        if clean:
+            rclpy.try_shutdown()
+        if spinner is not None:
+            # Interpreter teardown (torch, casadi) takes a second or more: the robot is
+            # stopped and DDS is closed, so leave now.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
     return 0
 
 

@@ -1,0 +1,132 @@
+"""
+The last line before a velocity command leaves the navigator: freshness, holds, hard limits.
+
+:class:`CommandGate` is shared by the control tick and a watchdog running on another thread:
+
+* every scan and odometry reading marks its sensor fresh at the time it was taken
+  (:func:`reading_time`: the header stamp where the clock is plausible, else the arrival);
+* a *hold* (a blind LiDAR, an odometry jump, shutdown) forces zero until it is released;
+* :meth:`CommandGate.send` publishes, under one lock, zero when a sensor is older than
+  ``sensor_timeout_s`` or a hold is set, else the command clamped to the robot model's limits,
+  whatever the pipeline computed; so a tick that started with fresh data and took a second
+  cannot send a moving command once the data have expired;
+* :meth:`CommandGate.watchdog` (called on its own timer) sends the zero as soon as a moving
+  robot's reading expires, without waiting for the tick.
+
+Times are ``time.monotonic()`` [s]; ROS-free (the publisher is a callable).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from typing import Callable
+
+SENSORS = ('scan', 'odom')
+PLAUSIBLE_DELAY_S = (-0.05, 1.0)  # [s] a stamp this far behind our clock (or ahead) is trusted
+
+
+def reading_time(arrival: float, clock_now: float, stamp: float) -> float:
+    """
+    When a reading was taken, on the monotonic clock of ``arrival`` [s].
+
+    :param arrival: monotonic time it arrived [s]; ``clock_now``: the ROS clock then [s];
+        ``stamp``: its header stamp [s] on the ROS clock.
+    :return: ``arrival`` less the delay the stamp shows, when that delay is plausible (a
+        synchronised clock); else ``arrival`` (an unset or unsynchronised stamp says nothing).
+    """
+    delay = clock_now - stamp
+    if math.isfinite(delay) and PLAUSIBLE_DELAY_S[0] <= delay <= PLAUSIBLE_DELAY_S[1]:
+        return arrival - max(delay, 0.0)
+    return arrival
+
+
+class CommandGate:
+    """See the module docstring."""
+
+    def __init__(self, send: Callable[[float, float], None], max_lin_vel: float,
+                 max_ang_vel: float, sensor_timeout_s: float) -> None:
+        self._send = send  # publishes (v [m/s], w [rad/s])
+        self._lock = threading.RLock()
+        self.max_lin_vel = max_lin_vel  # [m/s] the robot model's hard limit
+        self.max_ang_vel = max_ang_vel  # [rad/s]
+        self.sensor_timeout_s = sensor_timeout_s  # [s]
+        self._fresh: dict[str, float | None] = dict.fromkeys(SENSORS)
+        self._holds: dict[str, str] = {}
+        self.moving = False  # the last command sent was not zero
+        self.sent = 0
+        self.watchdog_stops = 0
+
+    # -- inputs -----------------------------------------------------------------------------
+    def mark(self, sensor: str, taken: float) -> None:
+        """Record a good reading of ``sensor`` taken at ``taken`` (monotonic [s])."""
+        with self._lock:
+            old = self._fresh[sensor]
+            self._fresh[sensor] = taken if old is None else max(old, taken)
+
+    def invalidate(self, sensor: str) -> None:
+        """Record a bad reading: ``sensor`` counts as missing from now on."""
+        with self._lock:
+            self._fresh[sensor] = None
+
+    def age(self, sensor: str, now: float) -> float | None:
+        with self._lock:
+            taken = self._fresh[sensor]
+        return None if taken is None else now - taken
+
+    def stale(self, now: float) -> list[str]:
+        """Why the sensors do not allow driving now (empty: they do)."""
+        reasons = []
+        for sensor in SENSORS:
+            age = self.age(sensor, now)
+            if age is None:
+                reasons.append(f'no valid {sensor}')
+            elif age >= self.sensor_timeout_s:
+                reasons.append(f'{sensor} stale ({age:.2f} s old, sensor_timeout_s '
+                               f'{self.sensor_timeout_s:g})')
+        return reasons
+
+    def hold(self, key: str, reason: str) -> None:
+        """Force zero until :meth:`release` (sends the zero now if the robot was moving)."""
+        with self._lock:
+            self._holds[key] = reason
+            if self.moving:
+                self._publish(0.0, 0.0)
+
+    def release(self, key: str) -> None:
+        with self._lock:
+            self._holds.pop(key, None)
+
+    def holds(self) -> list[str]:
+        with self._lock:
+            return list(self._holds.values())
+
+    # -- output -----------------------------------------------------------------------------
+    def _publish(self, v: float, w: float) -> None:
+        self._send(v, w)
+        self.moving = v != 0.0 or w != 0.0
+        self.sent += 1
+
+    def send(self, v: float, w: float, now: float) -> tuple[float, float]:
+        """Publish the command the gate allows (see the module docstring); return it."""
+        with self._lock:
+            if self._holds or self.stale(now) or not (math.isfinite(v) and math.isfinite(w)):
+                v = w = 0.0
+            v = min(max(v, -self.max_lin_vel), self.max_lin_vel)
+            w = min(max(w, -self.max_ang_vel), self.max_ang_vel)
+            self._publish(v, w)
+            return v, w
+
+    def stop(self) -> None:
+        """Publish zero whatever the state."""
+        with self._lock:
+            self._publish(0.0, 0.0)
+
+    def watchdog(self, now: float) -> bool:
+        """Send zero if the robot is moving and may not; return whether it did."""
+        with self._lock:
+            if self.moving and (self._holds or self.stale(now)):
+                self._publish(0.0, 0.0)
+                self.watchdog_stops += 1
+                return True
+        return False

@@ -1,0 +1,259 @@
+"""
+The navigator node's parameters: the table, which are read-only while running, and the settings.
+
+ROS-free apart from :mod:`gnn_rl_nav.ros.params` (the descriptor builder): the node declares
+:data:`PARAMETERS`, passes their values to :func:`settings_from_values` and refuses a live change
+of a :data:`READ_ONLY` one with :data:`READ_ONLY` 's reason.
+
+The robot model (``robot_model: burger | waffle_pi | custom``, :mod:`gnn_rl_nav.core.robot`)
+sets the hard limits: ``max_lin_vel`` / ``max_ang_vel`` / ``robot_radius`` 0.0 take the
+model's numbers, a speed above the model's is refused, a radius below it too; ``custom`` takes
+the three values as given (each > 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+from gnn_rl_nav.core.fleet_filter import FleetFilterSettings
+from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.robot import CUSTOM_MODEL, DEFAULT_MODEL, ROBOT_MODELS, robot_spec, RobotSpec
+from gnn_rl_nav.core.scan_memory import ScanMemorySettings
+from gnn_rl_nav.core.settings import (
+    FollowerSettings,
+    K_REP_MODES,
+    METHODS,
+    NavigatorSettings,
+    REFINE_SOLVERS,
+)
+from gnn_rl_nav.ros.params import ParamSpec
+
+_NAV = NavigatorSettings()
+_MEM = ScanMemorySettings()
+_FLEET = FleetFilterSettings()
+ROBOT_MODEL_CHOICES = (*ROBOT_MODELS, CUSTOM_MODEL)
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('method', _NAV.method, 'pipeline variant', choices=METHODS),
+    ParamSpec('policy', '', "policy file; '' = the shipped one for the method"),
+    ParamSpec('k_rep_mode', _NAV.k_rep_mode,
+              "APF coefficient source: 'policy' uses the policy's k_rep, 'scale' multiplies it "
+              "by k_rep, 'fixed' replaces it by k_rep", choices=K_REP_MODES),
+    ParamSpec('k_rep', _NAV.k_rep,
+              'APF coefficient: factor [-] (k_rep_mode scale) or coefficient [m^3] (fixed)',
+              0.0, 100.0),
+    ParamSpec('r_safe', _NAV.r_safe, 'APF safety radius R_safe (Eq. 9) [m]', 0.0, 5.0),
+    ParamSpec('d_safe', _NAV.d_safe,
+              'clearance every refined path segment keeps from scan points and neighbours '
+              '(Eq. 12) [m], > 0', 0.0, 2.0),
+    ParamSpec('refine_solver', _NAV.refine_solver, 'refinement backend', choices=REFINE_SOLVERS),
+    ParamSpec('robot_model', DEFAULT_MODEL,
+              'the robot: sets the hard speed limits and the radius (custom: robot_radius, '
+              'max_lin_vel and max_ang_vel as given); read-only while running',
+              choices=ROBOT_MODEL_CHOICES),
+    ParamSpec('max_lin_vel', 0.0,
+              "largest forward speed [m/s]; 0 = the robot model's, never above it", 0.0, 2.0),
+    ParamSpec('max_ang_vel', 0.0,
+              "largest turn rate [rad/s]; 0 = the robot model's, never above it", 0.0, 10.0),
+    ParamSpec('robot_radius', 0.0,
+              "robot radius R_s [m]; neighbours are discs of this radius; 0 = the robot "
+              "model's, never below it", 0.0, 2.0),
+    ParamSpec('goal_tolerance', _NAV.goal_tolerance, 'arrival radius [m], > 0', 0.0, 5.0),
+    ParamSpec('max_goal_distance', 50.0,
+              'goals farther than this from the robot are refused (and stop it) [m]',
+              0.0, 10000.0),
+    ParamSpec('stuck_timeout_s', 30.0,
+              'no progress toward the goal for this long: state stuck, robot stopped [s]',
+              0.0, 3600.0),
+    ParamSpec('stuck_progress_m', 0.1,
+              'progress means the goal distance shrank by this much [m]', 0.0, 10.0),
+    ParamSpec('control_rate_hz', 10.0, 'tick rate of the control loop [Hz]', 1.0, 100.0),
+    ParamSpec('tick_on_scan', True,
+              'also run the tick as soon as a scan arrives (lowest scan-to-command latency)'),
+    ParamSpec('sensor_timeout_s', 0.5, 'scan or odometry older than this stops the robot [s]',
+              0.0, 10.0),
+    ParamSpec('scan_memory_s', _MEM.memory_s,
+              'returns are remembered this long as obstacles where later scans read no return '
+              '[s]', 0.0, 60.0),
+    ParamSpec('blind_fault_range', _MEM.fault_range,
+              'a scan losing every return right after one nearer than this is a blind sensor: '
+              'stop until it returns something [m]', 0.0, 100.0),
+    ParamSpec('comm_radius', ObservationSpec().comm_radius,
+              'neighbours farther than this are left out [m]', 0.0, 50.0),
+    ParamSpec('max_neighbours', ObservationSpec().max_neighbours,
+              'K, the most neighbours the policy sees [-]', 0, 64),
+    ParamSpec('fleet_timeout_s', 1.0,
+              'fleet states stamped longer ago than this (or this far ahead) are dropped [s]',
+              0.0, 60.0),
+    ParamSpec('fleet_max_rate_hz', 30.0, 'most fleet states taken per robot name [Hz]',
+              0.1, 1000.0),
+    ParamSpec('fleet_max_names', _FLEET.max_names,
+              'most robot names kept (the nearest win) [-]', 1, 100000),
+    ParamSpec('fleet_max_speed', _FLEET.max_speed,
+              'a fleet state that moved faster than this since its last one is refused [m/s]',
+              0.0, 100.0),
+    ParamSpec('phantom_tolerance', 0.3,
+              'a claimed neighbour in clear LiDAR sight with no return within this of its disc '
+              'is ignored [m]; 0 = no phantom check', 0.0, 5.0),
+    ParamSpec('initial_pose', [0.0, 0.0, 0.0],
+              'where the odom frame starts in the world frame: [x [m], y [m], yaw [rad]]; '
+              'read-only while running'),
+    ParamSpec('robot_name', '',
+              "name on /fleet/states; '' = the namespace without '/' (else the node name); "
+              'read-only while running'),
+    ParamSpec('world_frame', 'map',
+              'shared world frame of goals, plan and fleet states; read-only while running'),
+    ParamSpec('cmd_vel_stamped', True,
+              'publish geometry_msgs/TwistStamped (Turtlebot3 on Jazzy); false: Twist; '
+              'read-only while running'),
+)
+PARAMETER_NAMES = tuple(p.name for p in PARAMETERS)
+
+#: Parameters a running navigator refuses to change, and why.
+READ_ONLY: dict[str, str] = {
+    'cmd_vel_stamped': "the base's cmd_vel subscriber has one message type: switching would "
+                       'leave it without commands, even the stop',
+    'robot_name': "it is this robot's identity on /fleet/states: others would see a new robot "
+                  'and keep the old one until it times out',
+    'world_frame': 'goals, plans and every fleet state are in this frame',
+    'initial_pose': 'it would teleport the world pose of a robot that did not move',
+    'robot_model': 'the hardware does not change while running',
+}
+
+
+def read_only_refusal(name: str) -> str:
+    """Return why a live change of ``name`` is refused ('' if it may change)."""
+    why = READ_ONLY.get(name)
+    return f'{name} is read-only while running ({why}); restart the navigator' if why else ''
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """Everything the parameters decide; built (and validated) from their values at once."""
+
+    navigator: NavigatorSettings
+    policy: str  # as given; '' = the shipped one
+    robot: RobotSpec  # hard limits: the last clamp before cmd_vel, odometry plausibility
+    robot_model: str
+    max_goal_distance: float  # [m]
+    stuck_timeout_s: float  # [s]
+    stuck_progress_m: float  # [m]
+    control_rate_hz: float  # [Hz]
+    tick_on_scan: bool
+    sensor_timeout_s: float  # [s]
+    memory: ScanMemorySettings
+    comm_radius: float  # [m]
+    max_neighbours: int
+    fleet: FleetFilterSettings
+    phantom_tolerance: float  # [m]
+    initial_pose: tuple[float, float, float]  # [m, m, rad]
+    robot_name: str
+    world_frame: str
+    cmd_vel_stamped: bool
+
+    @property
+    def period(self) -> float:
+        """Control period [s]."""
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def fleet_timeout_s(self) -> float:
+        return self.fleet.timeout_s
+
+
+def _positive(name: str, value: float, unit: str) -> float:
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f'{name} must be > 0 [{unit}], got {value}')
+    return value
+
+
+def robot_limits(values: dict) -> tuple[str, RobotSpec, float, float]:
+    """
+    Return the robot model's hard limits and the speed limits the follower uses.
+
+    :return: (model name, hard :class:`RobotSpec` (radius = the radius used), max_lin_vel
+        [m/s], max_ang_vel [rad/s]).
+    :raises ValueError: a speed above the model's, a radius below it, an unknown model, or a
+        ``custom`` model without its three numbers.
+    """
+    model = values['robot_model']
+    lin, ang, radius = (float(values[k]) for k in ('max_lin_vel', 'max_ang_vel', 'robot_radius'))
+    if model == CUSTOM_MODEL:
+        hard = RobotSpec(radius=_positive('robot_radius (robot_model custom)', radius, 'm'),
+                         max_lin_vel=_positive('max_lin_vel (robot_model custom)', lin, 'm/s'),
+                         max_ang_vel=_positive('max_ang_vel (robot_model custom)', ang,
+                                               'rad/s'))
+        return model, hard, hard.max_lin_vel, hard.max_ang_vel
+    spec = robot_spec(model)
+    for name, value, limit, unit in (('max_lin_vel', lin, spec.max_lin_vel, 'm/s'),
+                                     ('max_ang_vel', ang, spec.max_ang_vel, 'rad/s')):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"{name} must be >= 0 [{unit}] (0 = the model's), got {value}")
+        if value > limit:
+            raise ValueError(f'{name} {value:g} {unit} is above the {model} limit {limit:g} '
+                             f'{unit} (robot_model {model}; use robot_model custom for other '
+                             'hardware)')
+    if not (math.isfinite(radius) and radius >= 0):
+        raise ValueError(f"robot_radius must be >= 0 [m] (0 = the model's), got {radius}")
+    if 0 < radius < spec.radius:
+        raise ValueError(f'robot_radius {radius:g} m is below the {model} radius '
+                         f'{spec.radius:g} m')
+    hard = RobotSpec(radius=radius or spec.radius, max_lin_vel=spec.max_lin_vel,
+                     max_ang_vel=spec.max_ang_vel)
+    return model, hard, lin or spec.max_lin_vel, ang or spec.max_ang_vel
+
+
+def settings_from_values(values: dict, default_name: str) -> NodeSettings:
+    """
+    Build and validate the settings from parameter values.
+
+    :param values: parameter name -> value, for every name of :data:`PARAMETERS`.
+    :param default_name: the robot name to use when ``robot_name`` is ''.
+    :raises ValueError: saying which value is wrong and why.
+    """
+    model, robot, lin, ang = robot_limits(values)
+    follower = FollowerSettings(max_lin_vel=lin, max_ang_vel=ang)
+    nav = NavigatorSettings(
+        method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
+        r_safe=values['r_safe'], d_safe=values['d_safe'],
+        refine_solver=values['refine_solver'], robot_radius=robot.radius,
+        goal_tolerance=values['goal_tolerance'], follower=follower)
+    rate = _positive('control_rate_hz', values['control_rate_hz'], 'Hz')
+    timeout = _positive('sensor_timeout_s', values['sensor_timeout_s'], 's')
+    fleet_timeout = _positive('fleet_timeout_s', values['fleet_timeout_s'], 's')
+    max_goal = _positive('max_goal_distance', values['max_goal_distance'], 'm')
+    stuck = _positive('stuck_timeout_s', values['stuck_timeout_s'], 's')
+    progress = float(values['stuck_progress_m'])
+    if not (math.isfinite(progress) and progress >= 0):
+        raise ValueError(f'stuck_progress_m must be >= 0 [m], got {progress}')
+    memory = ScanMemorySettings(memory_s=float(values['scan_memory_s']),
+                                fault_range=float(values['blind_fault_range']))
+    pose = tuple(float(v) for v in values['initial_pose'])
+    if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
+        raise ValueError(f'initial_pose must be 3 finite numbers [x, y, yaw], got {list(pose)}')
+    name = values['robot_name'].strip('/') or default_name
+    if not name:
+        raise ValueError('robot_name is empty and the node has no namespace to take it from')
+    world_frame = values['world_frame'].strip()
+    if not world_frame:
+        raise ValueError('world_frame must not be empty')
+    # ObservationSpec checks comm_radius and max_neighbours.
+    ObservationSpec(comm_radius=values['comm_radius'], max_neighbours=values['max_neighbours'])
+    comm = float(values['comm_radius'])
+    fleet = FleetFilterSettings(
+        timeout_s=fleet_timeout, future_s=min(fleet_timeout, 0.25),
+        max_rate_hz=float(values['fleet_max_rate_hz']),
+        max_names=int(values['fleet_max_names']), max_speed=float(values['fleet_max_speed']),
+        comm_radius=comm, keep_radius=comm + 1.5)
+    phantom = float(values['phantom_tolerance'])
+    if not (math.isfinite(phantom) and phantom >= 0):
+        raise ValueError(f'phantom_tolerance must be >= 0 [m], got {phantom}')
+    return NodeSettings(
+        navigator=nav, policy=values['policy'].strip(), robot=robot, robot_model=model,
+        max_goal_distance=max_goal, stuck_timeout_s=stuck, stuck_progress_m=progress,
+        control_rate_hz=rate, tick_on_scan=bool(values['tick_on_scan']),
+        sensor_timeout_s=timeout, memory=memory, comm_radius=comm,
+        max_neighbours=int(values['max_neighbours']), fleet=fleet, phantom_tolerance=phantom,
+        initial_pose=pose, robot_name=name, world_frame=world_frame,
+        cmd_vel_stamped=bool(values['cmd_vel_stamped']))
