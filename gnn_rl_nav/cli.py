@@ -35,7 +35,8 @@ COMMANDS = {
 }
 
 ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.apps.bench_latency',
-               'fleet': 'gnn_rl_nav.apps.bench_fleet'}
+               'fleet': 'gnn_rl_nav.apps.bench_fleet',
+               'soak': 'gnn_rl_nav.apps.soak'}
 
 
 def main(argv: list[str] | None = None) -> int:
