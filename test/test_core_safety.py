@@ -159,3 +159,48 @@ def test_odometry_check__a_jump_stops_until_odometry_is_back_near_the_trusted_po
     assert 'jumped' in odo.update((100.0, 0.0, 0.0), 0.1)
     assert odo.update((100.0, 0.0, 0.0), 500.0)  # a long wait does not make it plausible
     assert odo.update((0.02, 0.0, 0.0), 500.05) == ''
+
+
+# -- the command gate -------------------------------------------------------------------------
+def _gate(timeout=0.5):
+    from gnn_rl_nav.core.command_gate import CommandGate
+
+    sent = []
+    gate = CommandGate(lambda v, w: sent.append((v, w)), BURGER.max_lin_vel,
+                       BURGER.max_ang_vel, timeout)
+    return gate, sent
+
+
+def test_command_gate__clamps_to_the_robot_model_whatever_the_pipeline_says():
+    gate, sent = _gate()
+    gate.mark('scan', 0.0)
+    gate.mark('odom', 0.0)
+    assert gate.send(1.5, -10.0, 0.1) == (BURGER.max_lin_vel, -BURGER.max_ang_vel)
+    assert gate.send(math.nan, 0.5, 0.1) == (0.0, 0.0)
+    assert sent == [(BURGER.max_lin_vel, -BURGER.max_ang_vel), (0.0, 0.0)]
+
+
+def test_command_gate__expired_readings_and_holds_send_zero_and_the_watchdog_stops_a_mover():
+    gate, sent = _gate(timeout=0.5)
+    gate.mark('scan', 0.0)
+    gate.mark('odom', 0.0)
+    assert gate.send(0.2, 0.0, 0.4) == (0.2, 0.0)
+    assert not gate.watchdog(0.45)
+    assert gate.watchdog(0.5) and sent[-1] == (0.0, 0.0)  # expired: the watchdog stops it
+    assert not gate.watchdog(0.6)  # already stopped: nothing more to send
+    assert gate.send(0.2, 0.0, 0.6) == (0.0, 0.0)  # a slow tick's late command goes out as 0
+    gate.mark('scan', 0.6)
+    gate.mark('odom', 0.6)
+    assert gate.send(0.2, 0.0, 0.7) == (0.2, 0.0)
+    gate.hold('blind', 'LiDAR blind')
+    assert sent[-1] == (0.0, 0.0) and gate.send(0.2, 0.0, 0.7) == (0.0, 0.0)
+    gate.release('blind')
+    assert gate.send(0.2, 0.0, 0.7) == (0.2, 0.0)
+
+
+def test_reading_time__uses_a_plausible_stamp_and_ignores_an_implausible_one():
+    from gnn_rl_nav.core.command_gate import reading_time
+
+    assert reading_time(100.0, 5000.0, 4999.7) == pytest.approx(99.7)
+    assert reading_time(100.0, 5000.0, 0.0) == 100.0  # unset stamp
+    assert reading_time(100.0, 5000.0, 5030.0) == 100.0  # a clock far ahead
