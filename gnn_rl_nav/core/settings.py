@@ -46,7 +46,7 @@ class FollowerSettings:
 
 METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
 K_REP_MODES = ('policy', 'scale', 'fixed')
-REFINE_SOLVERS = ('ipopt', 'dual')
+REFINE_SOLVERS = ('ipopt', 'dual', 'sqp')  # gnn_rl_nav.core.refine.BACKENDS
 DEFAULT_REFINE_SOLVER = 'ipopt'  # the one default of the node, the evaluation and the benches
 
 # Status codes of a decision (gnn_rl_nav.core.robot.DecisionStatus), by the names users import.
