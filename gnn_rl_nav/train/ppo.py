@@ -230,10 +230,53 @@ def gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor,
 
 
 # -- the run ---------------------------------------------------------------------------------
+@dataclass
+class _Run:
+    """What the two phases share: settings, model, optimiser, counters, environments, logs."""
+
+    st: TrainSettings
+    out: Path
+    gen: torch.Generator
+    policy: GnnPolicy
+    optim: torch.optim.Optimizer
+    state: dict  # phase, bc_iter, ppo_iter, robot_steps, wall_s, history (in the checkpoint)
+    fleet: Fleet
+    expert: Expert
+    navigator: Navigator
+    writer: object
+    t_start: float  # time.time() at the start, minus the wall time of earlier sessions
+    progress: bool
+
+    @property
+    def ckpt_path(self) -> Path:
+        return self.out / 'checkpoint.pt'
+
+    def save(self, tag: str) -> None:
+        """Checkpoint (model, optimiser, counters, RNG states), the policy file, the history."""
+        state = self.state
+        state['wall_s'] = time.time() - self.t_start
+        tmp = Path(str(self.ckpt_path) + '.tmp')
+        torch.save({'policy': self.policy.state_dict(), 'optim': self.optim.state_dict(),
+                    'state': state, 'torch_rng': torch.get_rng_state(),
+                    'gen_rng': self.gen.get_state(), 'settings': self.st.to_dict()}, str(tmp))
+        tmp.replace(self.ckpt_path)
+        self.policy.save(self.out / 'policy.pt', meta=_meta(self.st, state, tag))
+        (self.out / 'history.json').write_text(json.dumps(state['history'], indent=1))
+
+
 def train(st: TrainSettings, out: str | Path, resume: bool = False,
           progress: bool = True) -> Path:
     """Run (or resume) a training run; returns the path of the exported policy."""
-    out = Path(out)
+    run = _start(st, Path(out), resume, progress)
+    warm_start(run)
+    ppo(run)
+    run.save('done')
+    run.writer.close()
+    return run.out / 'policy.pt'
+
+
+def _start(st: TrainSettings, out: Path, resume: bool, progress: bool) -> _Run:
+    """Seeding, the model and optimiser (or the checkpoint's), the environments, the logs."""
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / 'checkpoint.pt'
 
@@ -264,27 +307,29 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
               f'ppo_iter={state["ppo_iter"]} robot_steps={state["robot_steps"]}')
     (out / 'settings.json').write_text(json.dumps(st.to_dict(), indent=2, default=str))
 
+    # environments and logs
     fleet = Fleet(st)
     expert = Expert(st.policy)
-    navigator = Navigator(policy, NavigatorSettings(
-        method=st.method, k_rep_mode='policy'))
-    radius = navigator.settings.robot_radius
-    writer = _writer(out)
-    t_start = time.time() - state['wall_s']
+    navigator = Navigator(policy, NavigatorSettings(method=st.method, k_rep_mode='policy'))
+    return _Run(st=st, out=out, gen=gen, policy=policy, optim=optim, state=state, fleet=fleet,
+                expert=expert, navigator=navigator, writer=_writer(out),
+                t_start=time.time() - state['wall_s'], progress=progress)
 
-    def save(tag: str) -> None:
-        state['wall_s'] = time.time() - t_start
-        torch.save({'policy': policy.state_dict(), 'optim': optim.state_dict(), 'state': state,
-                    'torch_rng': torch.get_rng_state(), 'gen_rng': gen.get_state(),
-                    'settings': st.to_dict()}, str(ckpt_path) + '.tmp')
-        Path(str(ckpt_path) + '.tmp').replace(ckpt_path)
-        policy.save(out / 'policy.pt', meta=_meta(st, state, tag))
-        (out / 'history.json').write_text(json.dumps(state['history'], indent=1))
 
-    # warm start: DAgger from the scripted expert
+def warm_start(run: _Run) -> None:
+    """
+    DAgger from the scripted expert, ``bc_iterations`` times; then switch to PPO.
+
+    Each iteration drives the fleet with the expert's raw action (probability ``beta``,
+    falling linearly from ``bc_beta_start`` to ``bc_beta_final``) or the policy's own, adds
+    the visited observations with the expert's labels to a bounded dataset, and regresses the
+    policy's Gaussian means onto the labels. The switch resets ``log_std`` and the optimiser.
+    """
+    st, state, policy, gen = run.st, run.state, run.policy, run.gen
+    fleet, navigator, writer = run.fleet, run.navigator, run.writer
     data: dict[str, torch.Tensor] = {}
     n_bc = st.bc_iterations
-    bar = _bar(n_bc, 'bc', progress, state['bc_iter'])
+    bar = _bar(n_bc, 'bc', run.progress, state['bc_iter'])
     while state['phase'] == 'bc' and state['bc_iter'] < n_bc:
         fleet.curriculum(st, state['robot_steps'])
         beta = st.bc_beta_start - (st.bc_beta_start - st.bc_beta_final) * (
@@ -294,7 +339,7 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
         for _ in range(st.bc_rollout):
             obs = fleet.observe()
             with torch.no_grad():
-                label = expert(obs)
+                label = run.expert(obs)
                 mine, _ = policy.act(obs, deterministic=True)
             use_expert = torch.rand(obs.batch, generator=gen) < beta
             raw = torch.where(use_expert[:, None], label, mine)
@@ -323,10 +368,10 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
             target = data['label'][idx]
             err = (policy.means(obs_mb, target) - target).square()
             loss = err[:, :-1].mean() + 0.1 * err[:, -1].mean()
-            optim.zero_grad()
+            run.optim.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(policy.parameters(), st.max_grad_norm)
-            optim.step()
+            run.optim.step()
             losses.append(loss.item())
         policy.eval()
         state['bc_iter'] += 1
@@ -341,22 +386,32 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
         bar.set_postfix(loss=f'{np.mean(losses):.3f}', success=f'{rate:.2f}', beta=f'{beta:.2f}')
         bar.update(1)
         if it % st.checkpoint_every == 0 or it == n_bc:
-            save('bc')
+            run.save('bc')
     bar.close()
     del data
     if state['phase'] == 'bc':
         state['phase'] = 'ppo'
         with torch.no_grad():
             policy.log_std.fill_(st.log_std_start)
-        optim = torch.optim.Adam(policy.parameters(), lr=st.lr, eps=1e-5)
-        save('bc')
+        run.optim = torch.optim.Adam(policy.parameters(), lr=st.lr, eps=1e-5)
+        run.save('bc')
 
-    # PPO
+
+def ppo(run: _Run) -> None:
+    """
+    PPO until ``total_steps`` robot steps: rollout, GAE, flatten, epochs, logging, save.
+
+    The learning rate anneals linearly to 0; the first ``critic_warmup`` iterations train the
+    critic only; an iteration's epochs stop early once the approximate KL passes ``target_kl``.
+    """
+    st, state, policy, gen = run.st, run.state, run.policy, run.gen
+    fleet, navigator, writer, optim = run.fleet, run.navigator, run.writer, run.optim
+    radius = navigator.settings.robot_radius
     for group in optim.param_groups:
         group['lr'] = st.lr
     rows = sum(g.rows for g in fleet.groups)
     iterations = max(1, math.ceil(st.total_steps / (rows * st.rollout)))
-    bar = _bar(iterations, 'ppo', progress, state['ppo_iter'])
+    bar = _bar(iterations, 'ppo', run.progress, state['ppo_iter'])
     ep_returns = torch.zeros(rows)
     while state['ppo_iter'] < iterations:
         fleet.curriculum(st, state['robot_steps'])
@@ -479,11 +534,8 @@ def train(st: TrainSettings, out: str | Path, resume: bool = False,
 
         # save
         if it % st.checkpoint_every == 0 or it == iterations:
-            save('ppo')
+            run.save('ppo')
     bar.close()
-    save('done')
-    writer.close()
-    return out / 'policy.pt'
 
 
 def _meta(st: TrainSettings, state: dict, tag: str) -> dict:
