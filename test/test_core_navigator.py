@@ -65,20 +65,19 @@ def test_navigator__lagrangian_keeps_d_safe_where_the_policy_path_does_not(polic
 
 def test_navigator__hands_the_warm_start_to_the_refinement_and_ignores_a_bad_one(policy,
                                                                                 monkeypatch):
-    import gnn_rl_nav.core.refine as rf
-
     seen = []
-    real = rf.refine
-
-    def spy(*args, **kwargs):
-        seen.append(kwargs.get('x0'))
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(rf, 'refine', spy)
     obs = _obs(_pillar_scan())
     raw = _straight(policy)
     pts, mask = scan_points(obs.scan, policy.config.obs)
     nav = Navigator(policy, NavigatorSettings(method='gnn-rl-apf-lagrangian'))
+    refiner = nav.refiner()
+    real = refiner.refine_batch
+
+    def spy(*args):
+        seen.append(args[5] if len(args) > 5 else None)
+        return real(*args)
+
+    monkeypatch.setattr(refiner, 'refine_batch', spy)
     first = nav.act(obs, raw_action=raw)
     again = nav.act(obs, raw_action=raw, warm_start=first.path)
     assert seen[0] is None and torch.equal(seen[1], first.path)
@@ -146,3 +145,20 @@ def test_navigator_settings__bad_values_are_refused_with_a_reason():
     with pytest.raises(ValueError):
         s.with_changes(r_safe=0.0)
     assert s.r_safe == 0.5
+
+
+def test_navigator__owns_one_refiner_and_builds_none_on_a_live_d_safe_change(policy):
+    """d_safe is an argument of every solve; only a solver change builds a new backend."""
+    obs = _obs(_pillar_scan())
+    raw = _straight(policy)
+    pts, mask = scan_points(obs.scan, policy.config.obs)
+    nav = Navigator(policy, NavigatorSettings(method='gnn-rl-apf-lagrangian'))
+    nav.act(obs, raw_action=raw)
+    refiner = nav.refiner()
+    nav.update(nav.settings.with_changes(d_safe=0.3))
+    wide = nav.act(obs, raw_action=raw)
+    assert nav.refiner() is refiner
+    assert wide.status.item() == OK
+    assert path_clearance(wide.path[:, 1:], pts, mask).item() >= 0.3 - 2e-3
+    nav.update(nav.settings.with_changes(refine_solver='dual'))
+    assert nav.refiner() is not refiner and nav.refiner().name == 'dual'

@@ -1,4 +1,4 @@
-"""Lagrangian path refinement (core/refine.py): feasibility, optimality, fallbacks, inputs."""
+"""Lagrangian path refinement (core/refine/): feasibility, optimality, fallbacks, inputs."""
 
 import math
 
@@ -6,24 +6,33 @@ import numpy as np
 import pytest
 import torch
 
-from gnn_rl_nav.core import refine as rf
 from gnn_rl_nav.core.geometry import path_clearance, path_segments, point_segment_distance
+import gnn_rl_nav.core.refine as rf
 from gnn_rl_nav.core.refine import (
     constraint_clearance,
     DualRefiner,
+    DualSettings,
     IpoptRefiner,
+    IpoptSettings,
+    make_refiner,
     refine,
     REFINE_FAILED,
     REFINE_OK_UNCHANGED,
     REFINE_SOLVED,
     RefineSettings,
+    SqpRefiner,
+    SqpSettings,
 )
+from gnn_rl_nav.core.refine.geometry import required, segment_distances
+import gnn_rl_nav.core.refine.ipopt  # noqa: F401 - rf.ipopt
+from gnn_rl_nav.core.refine.start import feasible_start
 
-BACKENDS = ('ipopt', 'dual')
+BACKENDS = ('ipopt', 'dual', 'sqp')
 D_SAFE = RefineSettings().d_safe  # [m]
 TOL = RefineSettings().feas_tol  # [m]
 # the dual backend aims at r + dual_inflation and stops at its first feasible iterate
-DUAL_EXTRA = RefineSettings().dual_inflation + TOL  # [m]
+DUAL_EXTRA = DualSettings().inflation + TOL  # [m]
+SQP_EXTRA = SqpSettings().inflation + TOL  # [m]
 
 
 def straight_path(batch: int = 1) -> torch.Tensor:
@@ -77,7 +86,8 @@ def test_refine__keeps_d_safe_from_every_scan_point(clusters, backend):
     assert torch.allclose(res.clearance, path_clearance(res.path, pts) - D_SAFE)
 
 
-def test_refine__backends_agree_on_random_clusters(clusters):
+@pytest.mark.parametrize('other', ['dual', 'sqp'])
+def test_refine__backends_agree_on_random_clusters(clusters, other):
     """
     Agree within 5 cm (largest vertex difference) on at least 90 % of the cases.
 
@@ -85,7 +95,7 @@ def test_refine__backends_agree_on_random_clusters(clusters):
     median). The dual overshoots by up to dual_inflation (5 mm), hence no tighter tolerance.
     """
     path, _, _, results = clusters
-    ip, du = results['ipopt'], results['dual']
+    ip, du = results['ipopt'], results[other]
     diff = (ip.path - du.path).abs().amax((-2, -1))
     assert (diff <= 0.05).double().mean() >= 0.9, diff
     cost_ip = ((ip.path - path) ** 2).sum((-2, -1))
@@ -104,7 +114,8 @@ def test_refine__returns_a_feasible_reference_unchanged(backend, monkeypatch):
         raise AssertionError('a feasible reference must not be solved')
 
     monkeypatch.setattr(DualRefiner, '_solve_rows', no_solve)
-    monkeypatch.setattr(IpoptRefiner, '_solve_rows', no_solve)
+    monkeypatch.setattr(IpoptRefiner, '_solve_row', no_solve)
+    monkeypatch.setattr(SqpRefiner, '_solve_row', no_solve)
     res = refine(path, pts, mask, backend=backend)
     assert torch.equal(res.path, path)
     assert (res.status == REFINE_OK_UNCHANGED).all() and res.feasible.all()
@@ -125,7 +136,7 @@ def test_refine__moves_no_farther_than_the_analytic_minimal_shift(backend):
     res = refine(path, p.view(1, 1, 2), torch.ones(1, 1, dtype=torch.bool), backend=backend)
     assert res.status.item() == REFINE_SOLVED
     shift = torch.linalg.vector_norm(res.path - path).item()
-    extra = 1e-4 if backend == 'ipopt' else DUAL_EXTRA
+    extra = {'ipopt': 1e-4, 'sqp': SQP_EXTRA, 'dual': DUAL_EXTRA}[backend]
     assert 0.1 - TOL <= shift <= 0.1 + extra
     assert torch.linalg.vector_norm(res.path[0, :4] - path[0, :4]) <= extra  # q1..q4 stay
     radial = (path[0, 4] - p) / torch.linalg.vector_norm(path[0, 4] - p)
@@ -182,8 +193,9 @@ def test_refine__verifies_against_points_left_out_of_the_problem(backend):
     x = torch.linspace(0.0, 1.5, 76, dtype=torch.float64)
     wall = torch.stack((x, torch.full_like(x, 0.15)), -1).unsqueeze(0)
     mask = torch.ones(1, 76, dtype=torch.bool)
-    settings = RefineSettings(max_points=3, segment_points=3)
-    res = refine(straight_path(), wall, mask, settings=settings, backend=backend)
+    own = {'ipopt': IpoptSettings, 'dual': DualSettings, 'sqp': SqpSettings}[backend]
+    res = refine(straight_path(), wall, mask, settings=RefineSettings(max_points=3),
+                 backend=backend, backend_settings=own(segment_points=3))
     full = constraint_clearance(res.path, wall, mask)
     if res.status.item() == REFINE_SOLVED:
         assert full.item() >= -TOL
@@ -206,16 +218,38 @@ def test_refine__solves_a_mixed_batch_row_by_row():
     assert torch.allclose(single.path, res.path[1:2], atol=1e-9)
 
 
-def test_ipopt_refiner__solves_one_robot_from_numpy():
-    refiner = IpoptRefiner(5, RefineSettings())
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refiner__solves_one_robot_from_numpy(backend):
+    refiner = make_refiner(backend)
     path = straight_path()[0].numpy()
-    q, status, clearance = refiner.solve(path, np.array([[0.6, 0.05]]), np.zeros(1))
+    q, status, clearance, feasible = refiner.refine(path, np.array([[0.6, 0.05]]), np.zeros(1))
     assert isinstance(q, np.ndarray) and q.shape == (5, 2)
     assert status == REFINE_SOLVED and isinstance(clearance, float) and clearance >= -TOL
-    again, status, _ = refiner.solve(path, np.array([[0.6, 0.05]]), x0=q)  # warm start
-    assert status == REFINE_SOLVED and np.allclose(again, q, atol=1e-4)
-    q, status, _ = refiner.solve(path, np.zeros((0, 2)))
-    assert status == REFINE_OK_UNCHANGED and np.array_equal(q, path)
+    assert feasible is True
+    again = refiner.refine(path, np.array([[0.6, 0.05]]), x0=q)  # warm start
+    assert again.status == REFINE_SOLVED and np.allclose(again.path, q, atol=0.02)
+    res = refiner.refine(path, np.zeros((0, 2)))
+    assert res.status == REFINE_OK_UNCHANGED and np.array_equal(res.path, path)
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_refiner__takes_d_safe_per_call_without_rebuilding(backend, monkeypatch):
+    """A live d_safe change is an argument of the solve: nothing is built again."""
+    refiner = make_refiner(backend)
+    path = straight_path()[0].numpy()
+    point = np.array([[0.6, 0.28]])  # 0.28 m beside the path
+    assert refiner.refine(path, point, d_safe=0.2).status == REFINE_OK_UNCHANGED
+    if backend == 'ipopt':
+        built = refiner.solver(5)
+        monkeypatch.setattr(IpoptRefiner, '_build', lambda *a: pytest.fail('rebuilt'))
+    res = refiner.refine(path, point, d_safe=0.35)
+    assert res.status == REFINE_SOLVED and res.feasible
+    a, b = path_segments(torch.from_numpy(res.path)[None])
+    assert point_segment_distance(torch.from_numpy(point)[None], a, b).min() >= 0.35 - TOL
+    if backend == 'ipopt':
+        assert refiner.solver(5) is built
+    with pytest.raises(ValueError, match='d_safe'):
+        refiner.refine(path, point, d_safe=0.0)
 
 
 def test_segment_distances__match_the_geometry_reference():
@@ -224,18 +258,33 @@ def test_segment_distances__match_the_geometry_reference():
     path[0, 2] = path[0, 1]  # a zero-length segment
     pts = torch.randn(4, 30, 2, generator=g, dtype=torch.float64)
     a, b = path_segments(path)
-    assert torch.allclose(rf._segment_distances(path, pts), point_segment_distance(pts, a, b))
+    assert torch.allclose(torch.from_numpy(segment_distances(path.numpy(), pts.numpy())),
+                          point_segment_distance(pts, a, b))
 
 
-@pytest.mark.parametrize('bad', [
-    {'d_safe': 0.0}, {'d_safe': float('nan')}, {'max_points': 0}, {'max_points': 2.5},
-    {'segment_points': True}, {'max_shift': -1.0}, {'feas_tol': 0.0}, {'ipopt_max_iter': 0},
-    {'dual_lr': 1.5}, {'dual_rho': 0.0}, {'dual_rho_growth': 0.5}, {'dual_rho_max': 1.0},
-    {'dual_inflation': -1e-3}, {'select_cell': -0.1}, {'dual_outer_iters': 0},
+@pytest.mark.parametrize('cls, bad, unit', [
+    (RefineSettings, {'d_safe': 0.0}, '[m]'), (RefineSettings, {'d_safe': float('nan')}, '[m]'),
+    (RefineSettings, {'max_points': 0}, ''), (RefineSettings, {'max_points': 2.5}, ''),
+    (RefineSettings, {'max_shift': -1.0}, '[m]'), (RefineSettings, {'feas_tol': 0.0}, '[m]'),
+    (RefineSettings, {'select_cell': -0.1}, '[m]'),
+    (IpoptSettings, {'max_iter': 0}, ''), (IpoptSettings, {'segment_points': True}, ''),
+    (IpoptSettings, {'start_inflation': -0.01}, '[m]'),
+    (DualSettings, {'lr': 1.5}, ''), (DualSettings, {'rho': 0.0}, ''),
+    (DualSettings, {'rho_growth': 0.5}, ''), (DualSettings, {'rho_max': 1.0}, ''),
+    (DualSettings, {'inflation': -1e-3}, '[m]'), (DualSettings, {'outer_iters': 0}, ''),
+    (SqpSettings, {'max_iter': 0}, ''), (SqpSettings, {'trust': 0.0}, '[m]'),
+    (SqpSettings, {'inflation': -1e-3}, '[m]'),
 ])
-def test_refine_settings__refuse_bad_values(bad):
-    with pytest.raises(ValueError, match=next(iter(bad))):
-        RefineSettings(**bad)
+def test_refine_settings__refuse_bad_values_naming_the_field_and_unit(cls, bad, unit):
+    with pytest.raises(ValueError, match=f'{cls.__name__}.{next(iter(bad))}') as err:
+        cls(**bad)
+    assert unit in str(err.value)
+
+
+def test_make_refiner__refuses_settings_of_another_backend():
+    with pytest.raises(ValueError, match='SqpSettings'):
+        make_refiner('sqp', settings=IpoptSettings())
+    assert isinstance(make_refiner('sqp'), rf.Refiner)
 
 
 @pytest.mark.parametrize('backend', BACKENDS)
@@ -275,13 +324,13 @@ def test_ipopt_refiner__ctrl_c_during_a_solve_still_interrupts_the_program():
     code = (
         'import os, signal, threading\n'
         'from gnn_rl_nav.eval.bench_refine import make_cases\n'
-        'from gnn_rl_nav.core.refine import IpoptRefiner, RefineSettings\n'
+        'from gnn_rl_nav.core.refine import make_refiner\n'
         'path, points, mask, margin = make_cases(2000, 6, 0)\n'
-        'r = IpoptRefiner(path.shape[1], RefineSettings())\n'
+        'r = make_refiner("ipopt")\n'
         'threading.Timer(1.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()\n'
         'try:\n'
         '    for i in range(2000):\n'
-        '        r.solve_batch(path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])\n'
+        '        r.refine_batch(path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])\n'
         'except KeyboardInterrupt:\n'
         '    print("interrupted", i)\n'
         '    raise SystemExit(0)\n'
@@ -297,13 +346,13 @@ def test_ipopt__falls_back_to_its_verified_start_when_the_solve_gives_nothing(mo
     """A solve that returns no path (NaN) still yields a path keeping d_safe: the start."""
     path, pts, mask = cluster_cases(seed=2, count=6)
     monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
-                        lambda self, *args: np.full((self.n, 2), np.nan))
-    refiner = IpoptRefiner(5, RefineSettings())
-    res = refiner.solve_batch(path, pts, mask)
+                        lambda self, path_ref, *args: np.full(path_ref.shape, np.nan))
+    refiner = make_refiner('ipopt')
+    res = refiner.refine_batch(path, pts, mask)
     assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
     assert refiner.last_stats['used'] == 'start'
     # the start keeps the inflated clearance from every point, checked independently
-    inflation = RefineSettings().start_inflation
+    inflation = IpoptSettings().start_inflation
     assert (path_clearance(res.path, pts) >= D_SAFE + inflation - 1e-9).all()
 
 
@@ -333,7 +382,7 @@ def test_ipopt__starts_from_the_warm_start_when_it_is_closer_than_the_fresh_one(
     """
     path, pts, mask = cluster_cases(seed=4, count=3)
     x0 = refine(path, pts, mask, backend='ipopt').path
-    assert (path_clearance(x0, pts) < D_SAFE + RefineSettings().start_inflation).all()
+    assert (path_clearance(x0, pts) < D_SAFE + IpoptSettings().start_inflation).all()
     starts = []
 
     def returns_its_start(self, path_ref, start, *args):
@@ -341,11 +390,11 @@ def test_ipopt__starts_from_the_warm_start_when_it_is_closer_than_the_fresh_one(
         return start
 
     monkeypatch.setattr(IpoptRefiner, 'solve_pairs', returns_its_start)
-    res = IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=x0)
+    res = make_refiner('ipopt').refine_batch(path, pts, mask, x0=x0)
     assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
     assert torch.equal(res.path, x0) and torch.equal(torch.stack(starts).to(x0), x0)
     starts.clear()
-    IpoptRefiner(5, RefineSettings()).solve_batch(path, pts, mask, x0=path.clone())
+    make_refiner('ipopt').refine_batch(path, pts, mask, x0=path.clone())
     assert all(not torch.equal(st.to(path), path[i]) for i, st in enumerate(starts))
 
 
@@ -354,15 +403,15 @@ def test_ipopt__keeps_the_warm_start_only_when_no_fresh_start_exists(monkeypatch
     path, pts, mask = cluster_cases(seed=6, count=2)
     x0 = refine(path, pts, mask, backend='ipopt').path
     monkeypatch.setattr(IpoptRefiner, 'solve_pairs',
-                        lambda self, *args: np.full((self.n, 2), np.nan))
-    refiner = IpoptRefiner(5, RefineSettings())
-    res = refiner.solve_batch(path, pts, mask, x0=x0)
+                        lambda self, path_ref, *args: np.full(path_ref.shape, np.nan))
+    refiner = make_refiner('ipopt')
+    res = refiner.refine_batch(path, pts, mask, x0=x0)
     assert refiner.last_stats['used'] == 'start' and not torch.equal(res.path, x0)
-    monkeypatch.setattr(rf, 'feasible_start', lambda q_ref, *args: (q_ref, False))
-    res = refiner.solve_batch(path, pts, mask, x0=x0)
+    monkeypatch.setattr(rf.ipopt, 'feasible_start', lambda q_ref, *args: (q_ref, False))
+    res = refiner.refine_batch(path, pts, mask, x0=x0)
     assert refiner.last_stats['used'] == 'warm_start' and torch.equal(res.path, x0)
     assert (res.status == REFINE_SOLVED).all()
-    res = refiner.solve_batch(path, pts, mask)
+    res = refiner.refine_batch(path, pts, mask)
     assert refiner.last_stats['used'] == 'failed' and (res.status == REFINE_FAILED).all()
 
 
@@ -371,21 +420,25 @@ def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():
 
     path, pts, mask, margin = make_cases(40, 6, seed=5)
     s = RefineSettings()
+    inflated = s.d_safe + IpoptSettings().start_inflation  # [m]
     found = 0
     for i in range(40):
-        real = mask[i]
-        req = rf._required(pts[i:i + 1], margin[i:i + 1], s.d_safe + s.start_inflation, 5)[0]
-        start, ok = rf.feasible_start(path[i], pts[i, real], req[:, real], s)
+        real = mask[i].numpy()
+        q, p, m = path[i].numpy(), pts[i].numpy()[real], margin[i].numpy()[real]
+        req = required(p, m, inflated, 5)
+        start, ok = feasible_start(q, p, req, s.max_shift)
         if ok:
             found += 1
-            slack = rf._slack(start[None], pts[i:i + 1], req[None], mask[i:i + 1])
-            assert float(slack.min()) >= 0.0
-            assert (start - path[i]).abs().max() <= s.max_shift
+            # checked independently, with the torch geometry helper
+            a, b = path_segments(torch.from_numpy(start)[None])
+            d = point_segment_distance(torch.from_numpy(p)[None], a, b)[0].numpy()  # (n, M)
+            assert (d - req).min() >= 0.0
+            assert np.abs(start - q).max() <= s.max_shift
         else:
-            assert torch.equal(start, path[i])
+            assert np.array_equal(start, q)
     assert found >= 30  # these cases mostly leave room for one
-    ang = torch.linspace(0.0, 2.0 * math.pi, 91, dtype=torch.float64)[:-1]
-    ring = 0.15 * torch.stack((ang.cos(), ang.sin()), -1)
-    req = rf._required(ring[None], torch.zeros(1, 90, dtype=torch.float64), 0.21, 5)[0]
-    start, ok = rf.feasible_start(straight_path()[0], ring, req, s)
-    assert not ok and torch.equal(start, straight_path()[0])
+    ang = np.linspace(0.0, 2.0 * math.pi, 91)[:-1]
+    ring = 0.15 * np.stack((np.cos(ang), np.sin(ang)), -1)
+    req = required(ring, np.zeros(90), 0.21, 5)
+    start, ok = feasible_start(straight_path()[0].numpy(), ring, req, s.max_shift)
+    assert not ok and np.array_equal(start, straight_path()[0].numpy())

@@ -58,7 +58,7 @@ class Navigator:
     def __init__(self, policy: GnnPolicy, settings: NavigatorSettings = NavigatorSettings()):
         self.policy = policy.eval()
         self.settings = settings
-        self._refine_settings = None  # built on first use: casadi loads only when refining
+        self._refiner = None  # built on first use (see refiner())
 
     @classmethod
     def from_file(cls, policy_file: str | Path | None = None,
@@ -73,16 +73,24 @@ class Navigator:
         """Swap settings atomically (already validated by construction)."""
         self.settings = settings
 
+    def refiner(self):
+        """
+        Return the refinement backend of ``settings.refine_solver``, owned by this navigator.
+
+        Built on first use (CasADi loads only for ``ipopt``) and again only when the solver
+        changes; ``d_safe`` is an argument of every solve, so a live change builds nothing.
+        """
+        from gnn_rl_nav.core.refine import make_refiner
+
+        if self._refiner is None or self._refiner.name != self.settings.refine_solver:
+            self._refiner = make_refiner(self.settings.refine_solver)
+        return self._refiner
+
     def refine(self, path: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
                margin: torch.Tensor, warm_start: torch.Tensor | None = None):
         """Refinement (Eq. 11-15) with the current ``d_safe`` and solver; never raises."""
-        from gnn_rl_nav.core.refine import refine, RefineSettings  # casadi only when needed
-
-        s = self.settings
-        if self._refine_settings is None or self._refine_settings.d_safe != s.d_safe:
-            self._refine_settings = RefineSettings(d_safe=s.d_safe)
-        return refine(path, points, mask, margin, self._refine_settings, backend=s.refine_solver,
-                      x0=warm_start)
+        return self.refiner().refine_batch(path, points, mask, margin, self.settings.d_safe,
+                                           warm_start)
 
     def obstacles(self, obs: ObservationBatch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Scan points plus neighbour discs: points (B, M, 2), mask (B, M), margin (B, M) [m]."""
@@ -113,7 +121,7 @@ class Navigator:
         :param warm_start: optional (B, n, 2) robot-frame path handed to the refinement as a
             warm start (``x0`` of :func:`~gnn_rl_nav.core.refine.refine`) [m]; ignored by the
             variants without refinement and where it is malformed. The node passes none (see
-            :class:`~gnn_rl_nav.core.refine.IpoptRefiner`).
+            :class:`~gnn_rl_nav.core.refine.ipopt.IpoptRefiner`).
         """
         t0 = time.perf_counter()
         s = self.settings

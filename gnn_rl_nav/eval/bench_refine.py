@@ -10,8 +10,18 @@ from it, so the reference grazes (or, about a third of the time, crosses) an obs
 cases whose reference violates the required clearance are kept: refinement is active in all of
 them.
 
-Rows (``run``): ``refine-ipopt`` and ``refine-dual``, one robot per call;
-``refine-dual-batch1000``: the dual backend on 1,000 such robots in one call (ms per call).
+Rows (``run``): ``refine-sqp``, ``refine-ipopt`` and ``refine-dual``, one robot per call (each
+backend built once and kept, as the navigator keeps its own); ``refine-dual-batch1000``: the dual
+backend on 1,000 such robots in one call (ms per call).
+
+Every single-robot row also says what its answers cost against a converged reference:
+``cost_excess_*``, the relative excess ``cost / cost_ref - 1`` of ``||Q - Q_ref||^2`` over the
+cases both solved, where the reference is the ``ipopt`` backend with ``max_iter`` 200 (the same
+verified start and verification, uncapped) and ``worse_share``, the share of those cases whose
+cost exceeds the reference's by more than 1 %. ``used``: how many answers came from the solver,
+the start, a back-off, or failed (``last_stats['used']`` of the backend).
+
+Do not tune on seed 0 (the benchmark's own cases): develop on other seeds.
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ import torch
 from gnn_rl_nav.core.geometry import polar_to_path
 from gnn_rl_nav.core.refine import (
     constraint_clearance,
+    make_refiner,
     refine,
     REFINE_SOLVED,
     RefineSettings,
@@ -169,24 +180,66 @@ def run(samples: int = 500, seed: int = 0, neighbours: tuple[int, ...] = (0,),
         torch.set_num_threads(before)
 
 
+SINGLE_BACKENDS = ('sqp', 'ipopt', 'dual')
+REFERENCE_MAX_ITER = 200  # Ipopt iterations of the cost reference
+
+
+def reference_costs(path, points, mask, margin) -> np.ndarray:
+    """(S,) cost ``||Q - Q_ref||^2`` of the converged reference (NaN where it failed) [m^2]."""
+    from gnn_rl_nav.core.refine import IpoptSettings
+
+    ref = make_refiner('ipopt', settings=IpoptSettings(max_iter=REFERENCE_MAX_ITER))
+    res = ref.refine_batch(path, points, mask, margin)
+    cost = ((res.path - path) ** 2).sum((-2, -1)).numpy()
+    return np.where(res.status.numpy() == REFINE_SOLVED, cost, np.nan)
+
+
+def single_rows(path, points, mask, margin, backends=SINGLE_BACKENDS, neighbours: int = 0,
+                ref_cost: np.ndarray | None = None) -> list[dict]:
+    """One row per backend: latency, solved share, outcomes and cost against ``ref_cost``."""
+    rows = []
+    samples = path.shape[0]
+    for backend in backends:
+        refiner = make_refiner(backend)
+        refiner.refine_batch(path[:1], points[:1], mask[:1], margin[:1])  # build, warm
+        times, solved, used, cost = [], 0, {}, np.full(samples, np.nan)
+        for i in range(samples):
+            args = (path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])
+            t0 = time.perf_counter()
+            res = refiner.refine_batch(*args)
+            times.append(time.perf_counter() - t0)
+            ok = int(res.status[0] == REFINE_SOLVED)
+            solved += ok
+            what = refiner.last_stats.get('used', 'solved' if ok else 'failed')
+            used[what] = used.get(what, 0) + 1
+            if ok:
+                cost[i] = float(((res.path[0] - path[i]) ** 2).sum())
+        extra = {'solved_share': solved / samples, 'used': used,
+                 'torch_threads': torch.get_num_threads()}
+        if ref_cost is not None:
+            both = np.isfinite(cost) & np.isfinite(ref_cost)
+            excess = cost[both] / np.maximum(ref_cost[both], 1e-12) - 1.0
+            extra.update(
+                cost_compared=int(both.sum()),
+                cost_excess_p50=float(np.percentile(excess, 50)) if both.any() else None,
+                cost_excess_p90=float(np.percentile(excess, 90)) if both.any() else None,
+                worse_share=float((excess > 0.01).mean()) if both.any() else None,
+                reference_solved_share=float(np.isfinite(ref_cost).mean()))
+        rows.append(_row(f'refine-{backend}', neighbours, times, **extra))
+    return rows
+
+
 def _run(samples: int, seed: int, neighbours: tuple[int, ...], batch: int,
-         batch_calls: int) -> list[dict]:
+         batch_calls: int, backends=SINGLE_BACKENDS, reference: bool = True) -> list[dict]:
     settings = RefineSettings()
     threads = torch.get_num_threads()
     rows = []
     for k in neighbours:
         path, points, mask, margin = make_cases(samples, k, seed)
-        for backend in ('ipopt', 'dual'):
-            refine(path[:1], points[:1], mask[:1], margin[:1], settings, backend)  # build, warm
-            times, solved = [], 0
-            for i in range(samples):
-                args = (path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])
-                t0 = time.perf_counter()
-                res = refine(*args, settings=settings, backend=backend)
-                times.append(time.perf_counter() - t0)
-                solved += int(res.status[0] == REFINE_SOLVED)
-            rows.append(_row(f'refine-{backend}', k, times, solved_share=solved / samples,
-                             torch_threads=threads))
+        ref_cost = reference_costs(path, points, mask, margin) if reference else None
+        rows += single_rows(path, points, mask, margin, backends, k, ref_cost)
+    if batch <= 0:
+        return rows
     path, points, mask, margin = make_cases(min(samples, batch), neighbours[0], seed + 1)
     reps = -(-batch // path.shape[0])
     big = [x.repeat((reps,) + (1,) * (x.dim() - 1))[:batch] for x in (path, points, mask, margin)]
@@ -203,6 +256,28 @@ def _run(samples: int, seed: int, neighbours: tuple[int, ...], batch: int,
     return rows
 
 
+def main(argv=None) -> None:
+    """``python -m gnn_rl_nav.eval.bench_refine [--seed S] [--samples N] [--neighbours K ...]``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser.add_argument('--samples', type=int, default=500)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--neighbours', type=int, nargs='+', default=[0])
+    parser.add_argument('--backends', nargs='+', default=list(SINGLE_BACKENDS))
+    parser.add_argument('--batch', type=int, default=1000, help='0: no batched dual row')
+    parser.add_argument('--threads', type=int, default=None)
+    args = parser.parse_args(argv)
+    before = torch.get_num_threads()
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
+    try:
+        for r in _run(args.samples, args.seed, tuple(args.neighbours), args.batch, 10,
+                      tuple(args.backends)):
+            print(r, flush=True)
+    finally:
+        torch.set_num_threads(before)
+
+
 if __name__ == '__main__':
-    for r in run():
-        print(r)
+    main()

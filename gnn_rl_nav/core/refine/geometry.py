@@ -1,0 +1,170 @@
+"""
+The refinement's geometry in numpy (torch-free).
+
+Required clearances, segment distances, slacks and the choice of constraint pairs (see
+:mod:`gnn_rl_nav.core.refine`).
+
+One implementation for every backend: the single-robot backends (``sqp``, ``ipopt``) call it on
+one row, the batched callers on ``(B, ...)`` arrays (every function broadcasts over leading
+dimensions), the ``dual`` backend converts its tensors to and from it for the check of Q_ref
+and the verification of its results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+FIRST_SEGMENT_SLACK = 1e-3  # [m] the first segment may not come closer than ||o|| - this
+FAR = 1.0e3  # [m] where padding (inactive) points are parked
+EPS_LEN2 = 1e-12  # [m^2] guards the projection onto a zero-length segment
+
+
+def required(points: np.ndarray, margin: np.ndarray, clearance: float, n: int,
+             first_slack: float = FIRST_SEGMENT_SLACK) -> np.ndarray:
+    """
+    Return the required clearance of every segment from every point, (..., n, M) [m].
+
+    ``r_m = clearance + margin_m``; the first segment gets ``min(r_m, ||o_m|| - first_slack)``,
+    never below 0.
+
+    :param points: (..., M, 2) [m]; ``margin``: (..., M) [m]; ``clearance``: d_safe [m].
+    """
+    r = clearance + margin  # (..., M)
+    r0 = np.maximum(np.minimum(r, np.linalg.norm(points, axis=-1) - first_slack), 0.0)
+    rest = np.broadcast_to(r[..., None, :], r.shape[:-1] + (n - 1, r.shape[-1]))
+    return np.concatenate((r0[..., None, :], rest), -2)
+
+
+def closest(qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray):
+    """
+    Closest points of the path's segments (origin->q_1, ..., q_{n-1}->q_n) to points.
+
+    :param qx: (..., n) path x [m]; ``qy`` likewise.
+    :param px: (..., n or 1, K) point x [m]; ``py`` likewise.
+    :return: ``t`` (..., n, K) clamped projection parameter, ``wx``, ``wy`` (..., n, K) point
+        minus its closest segment point [m], ``ex``, ``ey`` (..., n, 1) segment vectors [m],
+        ``len2`` (..., n, 1) squared segment lengths (>= EPS_LEN2) [m^2].
+    """
+    zero = np.zeros_like(qx[..., :1])
+    ax = np.concatenate((zero, qx[..., :-1]), -1)[..., None]
+    ay = np.concatenate((zero, qy[..., :-1]), -1)[..., None]
+    ex = qx[..., None] - ax
+    ey = qy[..., None] - ay
+    len2 = np.maximum(ex * ex + ey * ey, EPS_LEN2)
+    apx = px - ax
+    apy = py - ay
+    t = np.clip((apx * ex + apy * ey) / len2, 0.0, 1.0)
+    return t, apx - t * ex, apy - t * ey, ex, ey, len2
+
+
+def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., n, M) distance from every segment of ``path`` (..., n, 2) to every point [m]."""
+    _, wx, wy, _, _, _ = closest(path[..., 0], path[..., 1], points[..., None, :, 0],
+                                 points[..., None, :, 1])
+    return np.sqrt(wx * wx + wy * wy)
+
+
+def slack(path: np.ndarray, points: np.ndarray, req: np.ndarray,
+          mask: np.ndarray | None = None) -> np.ndarray:
+    """(..., n, M) distance - required clearance [m]; ``inf`` where ``mask`` (..., M) is False."""
+    d = segment_distances(path, points) - req
+    if mask is None:
+        return d
+    return np.where(mask[..., None, :], d, math.inf)
+
+
+def min_slack(slack_: np.ndarray) -> np.ndarray:
+    """(...) min over segments and points of a slack (..., n, M) [m]; ``inf`` without points."""
+    if slack_.shape[-1] == 0:
+        return np.full(slack_.shape[:-2], math.inf, dtype=slack_.dtype)
+    return slack_.min(axis=(-2, -1))
+
+
+def row_clearance(path: np.ndarray, points: np.ndarray, req: np.ndarray) -> float:
+    """Min of (distance - required clearance) of one path (n, 2) over all points (M, 2) [m]."""
+    return float(min_slack(slack(path, points, req)))
+
+
+def thin(score: np.ndarray, points: np.ndarray, cell: float) -> np.ndarray:
+    """(M,) bool: the point of best (lowest) score in each grid cell of size ``cell``."""
+    order = np.argsort(score, kind='stable')
+    ij = np.clip(np.floor(points / cell), -2.0**20, 2.0**20).astype(np.int64) + 2**20
+    key = (ij[:, 0] * 2**21 + ij[:, 1])[order]
+    perm = np.argsort(key, kind='stable')
+    key_sorted = key[perm]
+    first = np.ones(key_sorted.shape, dtype=bool)
+    first[1:] = key_sorted[1:] != key_sorted[:-1]
+    keep = np.zeros(score.shape, dtype=bool)
+    keep[order[perm]] = first
+    return keep
+
+
+@dataclass
+class Pairs:
+    """
+    The constraint pairs of one row: segment j against k points.
+
+    ``pts``: (n, k, 2) point coordinates [m]; ``req``: (n, k) clearance the solver aims at [m];
+    ``active``: (n, k) bool, False for padding (parked at :data:`FAR`, ``req`` 0); ``need``:
+    (n, k) clearance the verification asks for (``<= req``) [m]; ``index``: (n, k) index of
+    the point in the row's points (-1 for padding).
+    """
+
+    pts: np.ndarray
+    req: np.ndarray
+    active: np.ndarray
+    need: np.ndarray
+    index: np.ndarray
+
+
+def select_pairs(path: np.ndarray, path_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
+                 max_points: int, segment_points: int, select_cell: float, max_shift: float,
+                 slack_: np.ndarray | None = None, thin_out: bool = True,
+                 need: np.ndarray | None = None) -> Pairs:
+    """
+    Choose one row's constraint pairs around ``path`` (see :mod:`gnn_rl_nav.core.refine`).
+
+    Points out of reach of any path in the box are dropped; of the rest (one per
+    ``select_cell`` cell when ``thin_out``), the ``max_points`` nearest to ``path`` form a
+    pool; each segment gets the ``segment_points`` pool points nearest to it.
+
+    :param path: (n, 2) path the points are chosen around [m].
+    :param path_ref: (n, 2) reference path (its box bounds the reach) [m].
+    :param points: (M, 2) real points [m]; ``req``: (n, M) [m].
+    :param slack_: optional precomputed ``slack(path, points, req)``.
+    :param need: (n, M) clearance the verification asks for (default ``req``) [m].
+    """
+    n = path.shape[0]
+    m = points.shape[0]
+    reach = float(np.linalg.norm(path_ref, axis=-1).max()) + math.sqrt(2.0) * max_shift
+    if slack_ is None:
+        slack_ = slack(path, points, req)  # (n, M)
+    far = np.linalg.norm(points, axis=-1) - req.max(0) > reach
+    score = np.where(far, math.inf, slack_.min(0))  # (M,)
+    if thin_out and select_cell > 0.0 and m > 0:
+        score = np.where(thin(score, points, select_cell), score, math.inf)
+    slack_ = np.where(np.isfinite(score)[None], slack_, math.inf)
+    pool_k = min(max_points, m)
+    pool = np.argsort(score, kind='stable')[:pool_k]  # (P,)
+    pool_slack = slack_[:, pool]  # (n, P)
+    seg_k = min(segment_points, pool_k)
+    seg_idx = np.argsort(pool_slack, axis=-1, kind='stable')[:, :seg_k]  # (n, k)
+    seg_slack = np.take_along_axis(pool_slack, seg_idx, -1)
+    idx = pool[seg_idx]  # (n, k) into M
+    active = np.isfinite(seg_slack)
+    pts = np.where(active[..., None], points[idx], FAR)
+    req_sel = np.where(active, np.take_along_axis(req, idx, -1), 0.0)
+    need_sel = req_sel if need is None else np.where(active, np.take_along_axis(need, idx, -1),
+                                                    req_sel)
+    index = np.where(active, idx, -1)
+    pad = min(segment_points, max_points) - seg_k  # fewer points than slots
+    if pad > 0:
+        pts = np.concatenate((pts, np.full((n, pad, 2), FAR)), 1)
+        req_sel = np.concatenate((req_sel, np.zeros((n, pad))), 1)
+        need_sel = np.concatenate((need_sel, np.zeros((n, pad))), 1)
+        active = np.concatenate((active, np.zeros((n, pad), dtype=bool)), 1)
+        index = np.concatenate((index, np.full((n, pad), -1)), 1)
+    return Pairs(pts, req_sel, active, need_sel, index)
