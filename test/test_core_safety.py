@@ -84,10 +84,13 @@ def test_fleet_filter__refuses_stale_future_fast_and_jumping_claims():
     assert f.offer(claim('a', 1.0, stamp=10.5), 10.0) == 'future'
     assert f.offer(claim('a', 1.0, stamp=10.0), 10.0) == ''
     assert f.offer(claim('a', 1.0, stamp=10.01), 10.01) == 'rate'
+    assert f.offer(claim('b', 1.0, stamp=10.0), 10.0) == ''
+    assert f.offer(claim('b', 1.05, stamp=10.1), 10.1) == ''  # 0.5 m/s
     assert f.offer(claim('a', 1.5, stamp=10.1), 10.1) == 'jump'  # 5 m/s
-    assert f.offer(claim('a', 1.05, stamp=10.1), 10.1) == ''
-    assert [c.name for c in f.neighbours((0.0, 0.0), 10.2)] == ['a']
-    assert f.neighbours((0.0, 0.0), 11.5) == []  # gone stale
+    assert f.offer(claim('a', 1.0, stamp=10.2), 10.2) == 'jump'  # dropped for timeout_s
+    assert [c.name for c in f.neighbours((0.0, 0.0), 10.2)] == ['b']
+    assert f.offer(claim('a', 1.0, stamp=11.2), 11.2) == ''
+    assert f.neighbours((0.0, 0.0), 12.5) == []  # gone stale
 
 
 def test_fleet_filter__a_flood_of_names_neither_grows_it_nor_crowds_out_the_nearest():

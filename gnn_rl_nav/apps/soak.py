@@ -39,7 +39,7 @@ START_TIMEOUT_S = 180.0  # [s]
 
 
 def rss_mb(pid: int) -> float | None:
-    """Resident memory of a process [MB], None once it is gone."""
+    """Return the resident memory of a process [MB], None once it is gone."""
     try:
         with open(f'/proc/{pid}/status', encoding='ascii') as f:
             for line in f:
@@ -50,11 +50,20 @@ def rss_mb(pid: int) -> float | None:
     return None
 
 
+def _field(status, name: str):
+    """Read a field of a status (a :mod:`gnn_rl_nav.core.status` dataclass, or a dict)."""
+    if status is None:
+        return None
+    return status.get(name) if isinstance(status, dict) else getattr(status, name, None)
+
+
 def _goal_sender(node, names):
     from geometry_msgs.msg import PoseStamped
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+    # latched: matches the navigator's latched and volatile goal readers
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pubs = {n: node.create_publisher(PoseStamped, f'/{n}/goal_pose', qos) for n in names}
 
     def send(name: str, xy) -> None:
@@ -139,11 +148,12 @@ def _soak(monitor, procs, spec, names, minutes, sample_s, say) -> dict:
         for n, st in monitor.last_nav().items():
             if now - last_sent[n] < 2.0:
                 continue  # the status may still be about the previous goal
-            if st['state'] == 'reached':
+            state = _field(st, 'state')
+            if state == 'reached':
                 reached[n] += 1
                 targets[n].reverse()
-            if st['state'] in ('reached', 'stuck', 'idle') or (
-                    st['state'] == 'stopped' and st.get('goal') is None):
+            if state in ('reached', 'stuck', 'idle') or (
+                    state == 'stopped' and _field(st, 'goal') is None):
                 send(n, targets[n][0])
                 sent[n] += 1
                 last_sent[n] = now
@@ -152,10 +162,10 @@ def _soak(monitor, procs, spec, names, minutes, sample_s, say) -> dict:
                 mb = rss_mb(p.pid)
                 if mb is not None:
                     samples[p.name].append((now - t0, mb))
-            world = monitor.world() or {}
             say(f't = {(now - t0) / 60:5.1f} min: RSS MB '
                 + ', '.join(f'{k} {v[-1][1]:.1f}' for k, v in samples.items() if v)
-                + f"; reached {sum(reached.values())}, collided {world.get('collided')}")
+                + f'; reached {sum(reached.values())}, collided '
+                  f"{_field(monitor.world(), 'collided')}")
             next_sample += sample_s
         dead = [p.name for p in procs if not p.alive()]
         if dead:
@@ -163,7 +173,7 @@ def _soak(monitor, procs, spec, names, minutes, sample_s, say) -> dict:
             break
         time.sleep(0.1)
     navs = monitor.last_nav()
-    world = monitor.world() or {}
+    world = monitor.world()
     per = {}
     for name, items in samples.items():
         after = [mb for t, mb in items if t >= min(WARMUP_S, 0.5 * 60.0 * minutes)]
@@ -174,12 +184,12 @@ def _soak(monitor, procs, spec, names, minutes, sample_s, say) -> dict:
                  'rss_growth_mb': None if base is None else round(after[-1] - base, 2)}
         if name in navs:
             st = navs[name]
-            entry.update({'ticks': st.get('ticks'), 'overruns': st.get('overruns'),
-                          'tick_ms_max': st.get('tick_ms_max'), 'goals_sent': sent[name],
+            entry.update({'ticks': _field(st, 'ticks'), 'overruns': _field(st, 'overruns'),
+                          'tick_ms_max': _field(st, 'tick_ms_max'), 'goals_sent': sent[name],
                           'goals_reached': reached[name]})
         per[name] = entry
     return {'soaked_min': round((time.monotonic() - t0) / 60.0, 2), 'per_process': per,
-            'collisions': world.get('collided'), 'world_reached': world.get('reached'),
+            'collisions': _field(world, 'collided'), 'world_reached': _field(world, 'reached'),
             'died': dead, 'warmup_s': WARMUP_S}
 
 

@@ -7,8 +7,8 @@ policy, the APF or the refinement sees it:
 * :meth:`FleetFilter.offer` (cheap, called for every message as it arrives): a stamp older than
   ``timeout_s`` or more than ``future_s`` ahead of the reader's clock is refused; one name is
   taken at most ``max_rate_hz``; a position that moved faster than ``max_speed`` since the
-  name's last accepted state is refused (until that state goes stale); states farther than
-  ``keep_radius`` from the robot are not kept; at most ``max_names`` names are kept, a nearer
+  name's last accepted state is refused, and the name dropped for ``timeout_s``; states farther
+  than ``keep_radius`` from the robot are not kept; at most ``max_names`` names are kept, a nearer
   newcomer evicting the farthest, so a flood of far or rotating names cannot crowd out the
   real neighbours and a large fleet keeps its nearest, not its first.
 * :meth:`FleetFilter.neighbours`: the fresh states within ``comm_radius``, nearest first.
@@ -79,6 +79,7 @@ class FleetFilter:
         self.settings = settings
         self._states: dict[str, tuple[float, Claim]] = {}  # name -> (accept time, claim)
         self._own: tuple[float, float] | None = None  # own world position [m]
+        self._quarantine: dict[str, float] = {}  # name -> until when its claims are refused
         self.refused = dict.fromkeys(REFUSALS, 0)
 
     def __len__(self) -> int:
@@ -113,6 +114,10 @@ class FleetFilter:
             return 'stale'
         if age < -s.future_s:
             return 'future'
+        if claim.name in self._quarantine:
+            if now < self._quarantine[claim.name]:
+                return 'jump'
+            del self._quarantine[claim.name]
         old = self._states.get(claim.name)
         if old is not None:
             t_old, prev = old
@@ -123,6 +128,11 @@ class FleetFilter:
                 dt = min(max(claim.stamp - prev.stamp, 0.0), now - t_old + s.future_s)
                 moved = math.hypot(claim.pose[0] - prev.pose[0], claim.pose[1] - prev.pose[1])
                 if moved > s.max_speed * dt + s.jump_slack:
+                    # neither position can be trusted: drop the name for a timeout
+                    del self._states[claim.name]
+                    if len(self._quarantine) >= s.max_names:
+                        self._quarantine.clear()
+                    self._quarantine[claim.name] = now + s.timeout_s
                     return 'jump'
         dist = self._distance(claim)
         if dist > s.keep_radius:

@@ -23,7 +23,8 @@ Threads (a MultiThreadedExecutor): the control tick (timer at ``control_rate_hz`
 on each scan with ``tick_on_scan``) has its own callback group; sensors and goals another; the
 fleet states a third (a flood cannot delay the sensors); the watchdog a fourth. Callbacks
 convert, check with the ROS-free core and store; the tick builds the observation, calls the
-core (:class:`gnn_rl_nav.core.navigator.Navigator`) and publishes.
+core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on onnxruntime, no torch; or the
+torch checkpoint with ``inference: torch``) and publishes.
 
 Safety (the README's fault table): every command goes through
 :class:`gnn_rl_nav.core.command_gate.CommandGate`, which sends zero while the scan or odometry
@@ -67,21 +68,26 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
-import torch
 
 from gnn_rl_nav.core.command_gate import CommandGate, reading_time
 from gnn_rl_nav.core.fleet_filter import FleetFilter, phantom_mask
 from gnn_rl_nav.core.goal_check import check_goal, OdometryCheck, OdometryLimits, ProgressMonitor
-from gnn_rl_nav.core.navigator import (
+from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
+from gnn_rl_nav.core.runtime import (
+    build_observation,
+    load_navigator,
+    OnnxNavigator,
+    TorchNavigator,
+    warm_up,
+)
+from gnn_rl_nav.core.scan_memory import ScanMemory
+from gnn_rl_nav.core.settings import (
     AT_GOAL,
     default_policy_file,
     INVALID_INPUT,
-    Navigator,
+    PolicyFileError,
     REFINE_FAILED_STOP,
 )
-from gnn_rl_nav.core.observation import build_observation, ObservationSpec, ScanStack
-from gnn_rl_nav.core.policy import GnnPolicy, PolicyFileError
-from gnn_rl_nav.core.scan_memory import ScanMemory
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of this module import
@@ -148,7 +154,7 @@ class Pipeline:
     settings: NodeSettings
     policy_file: Path
     spec: ObservationSpec  # the policy's scan spec with the node's K and comm radius
-    navigator: Navigator
+    navigator: OnnxNavigator | TorchNavigator  # numpy in, numpy out (core.runtime)
 
 
 def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> Pipeline:
@@ -159,32 +165,20 @@ def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> P
     :raises ValueError: settings the core refuses.
     """
     path = resolve_policy_file(settings.policy, settings.navigator.method)
-    if current is not None and current.policy_file == path:
-        policy = current.navigator.policy
+    same = current is not None and current.settings.inference == settings.inference and \
+        resolve_policy_file(current.settings.policy, current.settings.navigator.method) == path
+    if same:
+        navigator, used = current.navigator.with_settings(settings.navigator), current.policy_file
     else:
-        policy = GnnPolicy.load(path)
-    spec = replace(policy.config.obs, comm_radius=settings.comm_radius,
+        navigator, used = load_navigator(path, settings.navigator, settings.inference)
+        if navigator.backend == 'torch':
+            import torch
+
+            torch.set_num_threads(1)  # B = 1: threads cost more than they bring
+    spec = replace(navigator.policy.config.obs, comm_radius=settings.comm_radius,
                    max_neighbours=settings.max_neighbours)
-    navigator = Navigator(policy, settings.navigator)
-    warm_up(navigator, spec)
-    return Pipeline(settings, path, spec, navigator)
-
-
-def warm_up(navigator: Navigator, spec: ObservationSpec) -> None:
-    """
-    Decide once on a synthetic observation (a wall ahead, so the refinement solves).
-
-    Loads torch's kernels and builds the solver now rather than in the first real tick; the
-    pipeline's settings get exercised before they are accepted.
-    """
-    scan = torch.full((1, spec.frames, spec.beams), spec.range_max)
-    ahead = torch.arange(-3, 4) % spec.beams
-    scan[..., ahead] = 0.35
-    none = torch.zeros(1, 0, 2)
-    obs = build_observation(scan, torch.zeros(1, 3), torch.zeros(1, 2),
-                            torch.tensor([[2.0, 0.0]]), none, none,
-                            torch.zeros(1, 0, dtype=torch.bool), spec)
-    navigator.act(obs)
+    warm_up(navigator, spec)  # kernels and solver now, not in the first tick; settings checked
+    return Pipeline(settings, used, spec, navigator)
 
 
 def _num(x: float | None, digits: int = 3) -> float | None:
@@ -390,10 +384,10 @@ class NavigatorNode(Node):
 
     def _end_goal(self, state: str, reason: str) -> None:
         """Cancel the goal and stop: a refused goal, a stuck robot."""
-        with self._lock:
+        with self._lock:  # a tick about to send for the old goal checks it under this lock
             self._goal, self._reached = None, None
             self._ended_state, self._ended = state, reason
-        self._gate.stop()
+            self._gate.stop()
         self.get_logger().warning(f'{state}: {reason}')
 
     def _on_goal(self, msg: PoseStamped) -> None:
@@ -544,26 +538,23 @@ class NavigatorNode(Node):
                 extra: dict) -> tuple[str, str, dict]:
         """Observation -> core -> cmd_vel and plan; returns (state, reason, status extras)."""
         m = len(neighbours)
-        other_pos = torch.tensor([n.pose[:2] for n in neighbours],
-                                 dtype=torch.float32).reshape(1, m, 2)
-        other_vel = torch.tensor([n.velocity for n in neighbours],
-                                 dtype=torch.float32).reshape(1, m, 2)
         obs = build_observation(
-            torch.from_numpy(scans)[None],
-            torch.tensor([pose], dtype=torch.float32), torch.tensor([vel], dtype=torch.float32),
-            torch.tensor([goal], dtype=torch.float32), other_pos, other_vel,
-            torch.ones(1, m, dtype=torch.bool), pipe.spec)
-        decision = pipe.navigator.act(obs)
+            scans[None], [pose], [vel], [goal], [[n.pose[:2] for n in neighbours]],
+            [[n.velocity for n in neighbours]], [[True] * m], pipe.spec)
+        decision = pipe.navigator.decide(obs)
         v, w = (float(x) for x in decision.cmd[0])
         code = int(decision.status[0])
-        v, w = self._gate.send(v, w, time.monotonic())  # zero if the data expired meanwhile
+        with self._lock:  # zero if the goal was cancelled or the data expired meanwhile
+            if self._goal != goal:
+                v = w = 0.0
+            v, w = self._gate.send(v, w, time.monotonic())
         self._plan_pub.publish(conv.path_to_msg(
-            decision.path[0].numpy(), pose, pipe.settings.world_frame, stamp))
+            decision.path[0], pose, pipe.settings.world_frame, stamp))
         extra = {**extra, 'cmd': [_num(v), _num(w)],
                  'k_rep': _num(float(decision.k_rep[0]), 6),
                  'core_ms': _num(decision.compute_ms),
-                 'neighbours_used': int(obs.nbr_mask.sum()),
-                 'goal_distance': _num(float(torch.linalg.vector_norm(obs.goal[0])))}
+                 'neighbours_used': int(decision.neighbours_used[0]),
+                 'goal_distance': _num(float(decision.goal_distance[0]))}
         if code == AT_GOAL:
             with self._lock:
                 if self._goal == goal:
@@ -619,7 +610,6 @@ def main(args=None) -> int:
     if problem:
         _fatal(problem)
         return EXIT_CODE_CONFIG
-    torch.set_num_threads(1)  # B = 1: threads cost more than they bring, and robots are small
     # rclpy's signal handlers shut the context down before the robot could be told to stop:
     # SIGINT and SIGTERM only wake the main thread; it sends the zero, then shuts down.
     try:
