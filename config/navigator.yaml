@@ -8,6 +8,7 @@
   ros__parameters:
     method: gnn-rl-apf-lagrangian     # gnn-rl | gnn-rl-apf | gnn-rl-apf-lagrangian
     policy: ''                        # policy file; '' = the shipped one for the method
+    inference: auto                   # onnx (the .onnx beside the policy, no torch) | torch | auto
     k_rep_mode: policy                # policy | scale (k_rep x the policy's) | fixed (k_rep)
     k_rep: 1.0                        # [-] factor (scale) or [m^3] coefficient (fixed)
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)

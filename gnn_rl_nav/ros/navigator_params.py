@@ -19,6 +19,7 @@ import math
 from gnn_rl_nav.core.fleet_filter import FleetFilterSettings
 from gnn_rl_nav.core.observation import ObservationSpec
 from gnn_rl_nav.core.robot import CUSTOM_MODEL, DEFAULT_MODEL, ROBOT_MODELS, robot_spec, RobotSpec
+from gnn_rl_nav.core.runtime import INFERENCE
 from gnn_rl_nav.core.scan_memory import ScanMemorySettings
 from gnn_rl_nav.core.settings import (
     FollowerSettings,
@@ -36,6 +37,10 @@ ROBOT_MODEL_CHOICES = (*ROBOT_MODELS, CUSTOM_MODEL)
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('method', _NAV.method, 'pipeline variant', choices=METHODS),
     ParamSpec('policy', '', "policy file; '' = the shipped one for the method"),
+    ParamSpec('inference', 'auto',
+              "network backend: 'onnx' runs the .onnx exported beside the policy file "
+              "(onnxruntime, no torch), 'torch' the .pt with torch, 'auto' onnx when it exists",
+              choices=INFERENCE),
     ParamSpec('k_rep_mode', _NAV.k_rep_mode,
               "APF coefficient source: 'policy' uses the policy's k_rep, 'scale' multiplies it "
               "by k_rep, 'fixed' replaces it by k_rep", choices=K_REP_MODES),
@@ -150,6 +155,7 @@ class NodeSettings:
     robot_name: str
     world_frame: str
     cmd_vel_stamped: bool
+    inference: str = 'auto'  # core.runtime.INFERENCE
 
     @property
     def period(self) -> float:
@@ -256,4 +262,4 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         sensor_timeout_s=timeout, memory=memory, comm_radius=comm,
         max_neighbours=int(values['max_neighbours']), fleet=fleet, phantom_tolerance=phantom,
         initial_pose=pose, robot_name=name, world_frame=world_frame,
-        cmd_vel_stamped=bool(values['cmd_vel_stamped']))
+        cmd_vel_stamped=bool(values['cmd_vel_stamped']), inference=values['inference'])
