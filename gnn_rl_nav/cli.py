@@ -36,6 +36,7 @@ COMMANDS = {
 
 ROS_BENCHES = {'ros-latency': 'gnn_rl_nav.apps.bench_latency',
                'fleet': 'gnn_rl_nav.apps.bench_fleet',
+               'footprint': 'gnn_rl_nav.apps.footprint',
                'soak': 'gnn_rl_nav.apps.soak'}
 
 
