@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 import torch
 
@@ -70,7 +71,10 @@ def test_eval__records_one_trajectory_per_episode_from_the_start():
     assert traces[0].positions.shape[1:] == (2, 2)
     assert traces[0].positions[0].ravel().tolist() == pytest.approx(
         traces[0].start[:, :2].ravel().tolist())
-    assert all(len(t.positions) - 1 >= r['avg_time_steps'] for t in traces)  # to the end
+    for t in traces:  # to the end: every robot that reached ends on its goal
+        reached = t.status == 1
+        gap = np.linalg.norm(t.positions[-1] - t.goal, axis=-1)
+        assert reached.all() and (gap[reached] < t.goal_tolerance).all()
 
 
 @pytest.mark.parametrize('args, message', [

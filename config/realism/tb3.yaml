@@ -1,7 +1,8 @@
 # Realism profile `tb3`: what a Turtlebot3 fleet over ROS 2 / DDS sees (the arena's default, and
 # `gnn-rl-nav eval`'s). Each number with its source; "assumed" marks a value we chose where no
 # measured figure exists for this fleet.
-physics_hz: 40.0            # [Hz] ours: 25 ms physics steps resolve each robot's tick and scan phase
+physics_hz: 20.0            # [Hz] ours: 50 ms physics steps, two tick phases a control period and
+                            # four scan phases (40 Hz resolves finer at twice the CPU: --realism-set)
 control_hz: 10.0            # [Hz] config/navigator.yaml control_rate_hz (the node's tick timer)
 async_ticks: true           # every robot runs its own timer (own process, own clock): random phase
 scan_hz: 5.0                # [Hz] LDS-01 (ROBOTIS e-Manual, LDS-01 spec): 300 +- 10 rpm = 5 Hz scans
@@ -19,4 +20,4 @@ lidar_noise_std: 0.015      # [m] LDS-01 spec: accuracy +-15 mm at 120-499 mm (+
                             # range-scaled here)
 lidar_dropout: 0.01         # assumed: 1 % of beams without return (dark or shiny surfaces)
 command_latency_s: 0.05     # [s] assumed: cmd_vel over DDS to turtlebot3_node, then to the OpenCR
-                            # board (its motor loop), two physics steps
+                            # board (its motor loop): one physics step

@@ -24,6 +24,13 @@ are no longer active.
   the preferred velocity points at the goal at full speed. A robot that reached its goal or
   collided stops for good, so it becomes a static polygon (ORCA would otherwise expect it to
   take half of every avoidance manoeuvre) and its agent is parked far away.
+  Under a realism profile other than ``ideal`` (:mod:`gnn_rl_nav.sim.realism`) ORCA sees what a
+  deployed ORCA robot would: its own believed pose (odometry drift), the neighbours' states as
+  they last reached it (late, lossy, their believed poses; a finished robot is a neighbour that
+  stands still) and still the true obstacle polygons; it decides only at its own control ticks.
+  Each deciding robot makes one RVO2 query on its own view: one simulator per world holds the
+  robot and its ``max_neighbors`` nearest neighbours of that view, and only the robot's new
+  velocity is read.
 
 Both turn the desired holonomic velocity ``u`` into a unicycle command: with the heading error
 ``e`` between ``u`` and the robot's heading, ``w = clip(heading_gain * e, +-max_ang_vel)`` and
@@ -268,12 +275,18 @@ class OrcaController:
         s, world = self.settings, env.world
         radius = s.robot_radius + s.margin
         self.sims = []
+        self._views = not getattr(env, 'ideal', True)
+        # Own-view queries: the robot plus its nearest neighbours; one 0.1 s control period.
+        agents = min(world.num_robots, s.max_neighbors + 1) if self._views else None
+        dt = 0.1 if self._views else world.dt
         for b in range(world.batch):
-            sim = self.rvo2.PyRVOSimulator(world.dt, s.neighbor_dist, s.max_neighbors,
+            sim = self.rvo2.PyRVOSimulator(dt, s.neighbor_dist, s.max_neighbors,
                                            s.time_horizon, s.time_horizon_obst, radius,
                                            s.max_lin_vel)
-            for x, y in world.pos[b].tolist():
-                sim.addAgent((x, y), s.neighbor_dist, s.max_neighbors, s.time_horizon,
+            starts = world.pos[b].tolist()[:agents] if agents else world.pos[b].tolist()
+            for k, (x, y) in enumerate(starts):
+                sim.addAgent((x, y) if not agents else (self._PARK - 10.0 * k, self._PARK),
+                             s.neighbor_dist, s.max_neighbors, s.time_horizon,
                              s.time_horizon_obst, radius, s.max_lin_vel, (0.0, 0.0))
             for poly in world_polygons(world, b, s.circle_sides):
                 sim.addObstacle(poly)
@@ -299,6 +312,8 @@ class OrcaController:
         :return: (B*N, 2) commands, the wall-clock time of the decisions [ms] (state transfer
             to RVO2, its step and the unicycle conversion) and the number of active robots.
         """
+        if self._views:
+            return self._act_on_views(env)
         world, s = env.world, self.settings
         b_count, n = world.status.shape
         t0 = time.perf_counter()
@@ -344,6 +359,64 @@ class OrcaController:
         cmd = cmd * active.reshape(-1, 1)
         elapsed = (time.perf_counter() - t0) * 1e3
         return cmd.to(world.dtype), elapsed, int(active.sum())
+
+
+    def _act_on_views(self, env) -> tuple[torch.Tensor, float, int]:
+        """One RVO2 query per deciding robot on its own (late, lossy) view; see the module."""
+        world, s = env.world, self.settings
+        b_count, n = world.status.shape
+        t0 = time.perf_counter()
+        deciding = (world.status == ACTIVE) & env.due()
+        rows = deciding.reshape(-1).nonzero().squeeze(-1)
+        cmd = torch.zeros((b_count * n, 2), dtype=torch.float64)
+        if not rows.numel():
+            return cmd.to(world.dtype), 0.0, 0
+        bi, ii = rows // n, rows % n
+        pose = env.belief_pose()[bi, ii].double()  # (M, 3) what each robot believes
+        speed = world.vel[bi, ii, 0].double()
+        vpos, vvel, valid = env.neighbour_view()
+        vpos, vvel, valid = vpos[bi, ii].double(), vvel[bi, ii].double(), valid[bi, ii]
+        dist = torch.linalg.vector_norm(vpos - pose[:, None, :2], dim=-1)
+        far = torch.full_like(dist, math.inf)
+        dist = torch.where(valid & (dist <= s.neighbor_dist), dist, far)
+        k = min(s.max_neighbors, n - 1)
+        near_d, near = dist.topk(k, dim=1, largest=False) if k else (dist[:, :0], dist[:, :0])
+        near_pos = vpos.gather(1, near[..., None].expand(-1, -1, 2).long()).tolist()
+        near_vel = vvel.gather(1, near[..., None].expand(-1, -1, 2).long()).tolist()
+        near_ok = torch.isfinite(near_d).tolist()
+        goal = world.goal[bi, ii].double().tolist()
+        pose_l, speed_l, b_l = pose.tolist(), speed.tolist(), bi.tolist()
+        agents = min(n, s.max_neighbors + 1)
+        desired = []
+        for m, b in enumerate(b_l):
+            sim = self.sims[b]
+            x, y, yaw = pose_l[m]
+            sim.setAgentPosition(0, (x, y))
+            sim.setAgentVelocity(0, (speed_l[m] * math.cos(yaw), speed_l[m] * math.sin(yaw)))
+            gx, gy = goal[m][0] - x, goal[m][1] - y
+            d = math.hypot(gx, gy)
+            pref = min(s.max_lin_vel, d / 0.1) / max(d, 1e-9)
+            angle = self._rng.uniform(0.0, 2.0 * math.pi)
+            size = self._rng.uniform(0.0, s.perturb)
+            sim.setAgentPrefVelocity(0, (gx * pref + size * math.cos(angle),
+                                         gy * pref + size * math.sin(angle)))
+            for j in range(1, agents):
+                if j - 1 < k and near_ok[m][j - 1]:
+                    sim.setAgentPosition(j, tuple(near_pos[m][j - 1]))
+                    v = tuple(near_vel[m][j - 1])
+                else:  # no such neighbour in this robot's view: park the agent far away
+                    sim.setAgentPosition(j, (self._PARK - 10.0 * j, self._PARK))
+                    v = (0.0, 0.0)
+                sim.setAgentVelocity(j, v)
+                sim.setAgentPrefVelocity(j, v)  # a neighbour is expected to keep its velocity
+            sim.doStep()
+            desired.append(sim.getAgentVelocity(0))
+        u = torch.tensor(desired, dtype=torch.float64)
+        c, sn = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
+        robot = torch.stack((c * u[:, 0] + sn * u[:, 1], -sn * u[:, 0] + c * u[:, 1]), dim=-1)
+        cmd[rows] = unicycle_command(robot, s.heading_gain, s.max_lin_vel, s.max_ang_vel)
+        elapsed = (time.perf_counter() - t0) * 1e3
+        return cmd.to(world.dtype), elapsed, int(rows.numel())
 
 
 def make_baseline(method: str, seed: int = 0):

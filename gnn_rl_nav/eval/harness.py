@@ -7,6 +7,22 @@ robot reached, collided or timed out (each scenario's ``max_steps`` bounds the e
 episodes depend only on (scenario, robots, episodes, seed): they are sampled at once and then
 split into chunks, so ``--batch`` changes the speed, never the result.
 
+Realism (:mod:`gnn_rl_nav.sim.realism`): ``--realism ideal`` is the paper's synchronous world;
+``--realism tb3`` (the CLI's default: what our users' fleets see) adds 5 Hz scans, asynchronous
+ticks, late and lossy neighbour states, odometry drift, LiDAR noise and command latency; any
+knob can be overridden (``--scan-hz 10``...). Every method runs under the same realism: the
+pipeline variants and APF see the env's observations, ORCA its own view of the neighbours (see
+:mod:`gnn_rl_nav.eval.baselines`). The JSON says which (``realism``) and how many episodes had
+distinct start/goal layouts (``distinct_episodes``).
+
+Beyond the paper's metrics (:mod:`gnn_rl_nav.eval.metrics`) every run reports, for the arena:
+``time_to_goal_ratio`` (time to the goal over the straight line at full speed, successful
+robots), ``angular_roughness`` (mean change of the angular velocity between consecutive 0.1 s
+samples while moving [rad/s]), ``closest_robot_m`` / ``closest_obstacle_m`` (per episode the
+smallest surface gap to another robot / to a static obstacle or wall, averaged over the
+episodes [m]) and ``near_miss_share`` (robots that came closer than ``d_safe`` (0.2 m, surface to
+surface) to a robot or an obstacle without colliding).
+
 Methods: the three pipeline variants of :mod:`gnn_rl_nav.core.navigator` (``gnn-rl``,
 ``gnn-rl-apf``, ``gnn-rl-apf-lagrangian``; a policy file from ``--policy`` or the shipped
 default) and the baselines ``orca`` and ``apf`` of :mod:`gnn_rl_nav.eval.baselines`.
@@ -36,8 +52,11 @@ import torch
 from gnn_rl_nav.core.navigator import DEFAULT_REFINE_SOLVER, REFINE_SOLVERS
 from gnn_rl_nav.eval.baselines import BASELINES, make_baseline
 from gnn_rl_nav.eval.metrics import compute_metrics
+from gnn_rl_nav.sim.realism import KNOBS, load_realism, profile_label, PROFILES, RealismSettings
 from gnn_rl_nav.sim.scenarios import make_scenario, SCENARIOS
-from gnn_rl_nav.sim.world import ACTIVE
+from gnn_rl_nav.sim.world import ACTIVE, COLLIDED, REACHED
+
+NEAR_MISS_M = 0.2  # [m] d_safe of the navigator (config/navigator.yaml), surface to surface
 
 ALL_METHODS = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian', *BASELINES)
 PIPELINE_METHODS = ALL_METHODS[:3]
@@ -185,8 +204,9 @@ def load_navigator(method: str, path: Path, refine_solver: str):
 
 
 # ---------------------------------------------------------------------------- running
-def _trace(world, start, positions, b: int, index: int, scenario: str, method: str):
-    steps = int(world.steps[b])
+def _trace(world, start, positions, b: int, index: int, scenario: str, method: str,
+           per_sample: int = 1):
+    steps = -(-int(world.steps[b]) // per_sample)  # samples of this world's episode
     return EpisodeTrace(
         scenario=scenario,
         method=method,
@@ -217,6 +237,8 @@ def run_eval(
     record_trajectories: bool = False,
     threads: int | None = 1,
     max_steps: int | None = None,
+    realism: str | RealismSettings = 'ideal',
+    scenario_overrides: dict | None = None,
 ) -> dict:
     """
     Evaluate one method on one scenario.
@@ -231,9 +253,12 @@ def run_eval(
     :param refine_solver: ``ipopt`` or ``dual``, for ``gnn-rl-apf-lagrangian``.
     :param progress: show a tqdm bar (robots finished out of episodes x N) on stderr.
     :param record_trajectories: keep every episode's trajectories under ``'trajectories'``
-        (a list of :class:`EpisodeTrace`; left out of the JSON).
+        (a list of :class:`EpisodeTrace`, sampled every 0.1 s; left out of the JSON); an int
+        keeps the first that many episodes only.
     :param threads: torch intra-op threads while running (restored after; None: leave as is).
     :param max_steps: episode length limit instead of the scenario's (quick runs only).
+    :param realism: a profile name of :data:`gnn_rl_nav.sim.realism.PROFILES` or settings.
+    :param scenario_overrides: scenario YAML keys to replace (see ``make_scenario``).
     :return: the settings, the metrics of :func:`gnn_rl_nav.eval.metrics.compute_metrics`
         and bookkeeping (``robot_steps``, ``wall_s``, ``decision_ms_basis``...).
     :raises UsageError: unknown scenario or method, bad count, unusable policy, too many robots
@@ -269,9 +294,17 @@ def run_eval(
         controller = NavigatorController(navigator)
         spec = net.config.obs
         policy_meta = dict(getattr(net, 'meta', {}) or {})
-    overrides = {} if max_steps is None else {'max_steps': max_steps}
+    settings = load_realism(realism) if isinstance(realism, (str, RealismSettings)) else None
+    if settings is None:
+        raise UsageError(f'realism must be a profile name or RealismSettings, got {realism!r}')
+    overrides = dict(scenario_overrides or {})
+    if max_steps is not None:
+        overrides['max_steps'] = max_steps
     all_worlds = make_scenario(scenario, episodes, robots, seed, **overrides)
+    layouts = torch.cat((all_worlds.start[..., :2], all_worlds.goal), -1).double()
+    distinct = len({tuple(v) for v in (layouts * 1e4).round().reshape(episodes, -1).tolist()})
     chunk = batch or episodes
+    keep = (episodes if record_trajectories is True else int(record_trajectories or 0))
 
     previous_threads = torch.get_num_threads()
     if threads is not None:
@@ -281,7 +314,8 @@ def run_eval(
     bar = tqdm(total=episodes * robots, desc=f'{method} {scenario} N={robots}', unit='robot',
                disable=not progress, dynamic_ncols=True, file=sys.stderr, mininterval=0.5)
     parts: dict[str, list[torch.Tensor]] = {k: [] for k in (
-        'status', 'path_length', 'steps_to_finish', 'start', 'goal')}
+        'status', 'path_length', 'steps_to_finish', 'start', 'goal', 'gap_robot', 'gap_obst')}
+    rough_sum, rough_count = 0.0, 0
     decision_ms: list[float] = []
     traces: list[EpisodeTrace] = []
     robot_steps = 0
@@ -291,31 +325,57 @@ def run_eval(
             for first in range(0, episodes, chunk):
                 part = all_worlds.select(slice(first, min(first + chunk, episodes)))
                 env = FleetEnv(lambda worlds, _seed, sc=part: sc, part.batch, spec=spec,
-                               seed=seed, auto_reset=False)
+                               seed=seed, auto_reset=False, realism=settings)
                 world = env.world
+                spc = env.steps_per_control if not env.ideal else 1
                 start = world.pose.clone()
                 controller.reset(env)
-                positions = [world.pos.numpy().copy()] if record_trajectories else None
+                tracked = max(0, min(keep - first, part.batch))
+                positions = [world.pos[:tracked].numpy().copy()] if tracked else None
+                radius = world.robot.radius
+                gap_robot = world.pos.new_full(world.status.shape, math.inf)
+                gap_obst = world.pos.new_full(world.status.shape, math.inf)
+                w_prev = world.vel[..., 1].clone()
+                moving_prev = world.status == ACTIVE
                 finished = 0
+                iteration = 0
                 while not bool(world.done().all()):
                     cmd, ms, active = controller.act(env)
                     if active:
                         decision_ms.append(ms / active)
                         robot_steps += active
-                    env.step(cmd)
-                    if positions is not None:
-                        positions.append(world.pos.numpy().copy())
+                    info = env.step(cmd)
+                    iteration += 1
+                    was = info['was_active'].view(world.status.shape)
+                    if world.num_robots > 1:
+                        d = world.robot_distances().amin(-1) - 2 * radius
+                        gap_robot = torch.where(was, torch.minimum(gap_robot, d), gap_robot)
+                    d = world.obstacle_distance() - radius
+                    gap_obst = torch.where(was, torch.minimum(gap_obst, d), gap_obst)
+                    if iteration % spc == 0:
+                        moving = world.status == ACTIVE
+                        both = moving & moving_prev
+                        w_now = world.vel[..., 1]
+                        rough_sum += float((w_now - w_prev).abs()[both].double().sum())
+                        rough_count += int(both.sum())
+                        w_prev, moving_prev = w_now.clone(), moving
+                        if positions is not None:
+                            positions.append(world.pos[:tracked].numpy().copy())
                     now = int((world.status != ACTIVE).sum())
                     bar.update(now - finished)
                     finished = now
                     bar.set_postfix(step=int(world.steps.max()), refresh=False)
+                if positions is not None and iteration % spc:
+                    positions.append(world.pos[:tracked].numpy().copy())  # the final state
+                extra = {'start': start, 'gap_robot': gap_robot, 'gap_obst': gap_obst,
+                         'steps_to_finish': world.steps_to_finish.double() / spc}
                 for key in parts:
-                    value = start if key == 'start' else getattr(world, key)
+                    value = extra[key] if key in extra else getattr(world, key)
                     parts[key].append(value.clone())
                 if positions is not None:
                     stacked = np.stack(positions)
-                    traces += [_trace(world, start, stacked, b, first + b, scenario, method)
-                               for b in range(world.batch)]
+                    traces += [_trace(world, start, stacked, b, first + b, scenario, method,
+                                      spc) for b in range(tracked)]
     finally:
         bar.close()
         torch.set_num_threads(previous_threads)
@@ -330,6 +390,9 @@ def run_eval(
         'episodes': episodes,
         'seed': seed,
         **metrics,
+        **arena_metrics(cat, rough_sum, rough_count),
+        'distinct_episodes': distinct,
+        'realism': {'profile': profile_label(settings), **settings.as_dict()},
         'decision_ms_basis': controller.decision_ms_basis,
         'decision_samples': len(decision_ms),
         'policy': str(policy_file) if policy_file is not None else None,
@@ -340,6 +403,7 @@ def run_eval(
         'threads': threads,
         'max_steps': [int(v) for v in sorted(set(all_worlds.max_steps.tolist()))],
         'dt_s': 0.1,
+        'physics_dt_s': 0.1 if settings.is_ideal() else settings.physics_dt,
         'robot_steps': robot_steps,
         'wall_s': wall,
     }
@@ -349,6 +413,36 @@ def run_eval(
     if record_trajectories:
         result['trajectories'] = traces
     return result
+
+
+def arena_metrics(cat: dict[str, torch.Tensor], rough_sum: float, rough_count: int,
+                  max_lin_vel: float = 0.22, dt: float = 0.1) -> dict[str, float]:
+    """
+    Compute the arena's extra metrics (see the module docstring) from the episode parts.
+
+    :param cat: ``status``, ``steps_to_finish`` (control steps), ``start``, ``goal``,
+        ``gap_robot`` and ``gap_obst`` (per robot, smallest surface gap [m]), all (E, N, ...).
+    :param max_lin_vel: [m/s] full speed of the straight-line reference.
+    """
+    status = cat['status']
+    reached = status == REACHED
+    straight = torch.linalg.vector_norm(cat['goal'].double() - cat['start'][..., :2].double(),
+                                        dim=-1)
+    ok = reached & (straight > 1e-9)
+    ideal_time = straight / max_lin_vel  # [s]
+    ratio = (cat['steps_to_finish'].double() * dt / ideal_time)[ok]
+    gap_r, gap_o = cat['gap_robot'].double(), cat['gap_obst'].double()
+    closest = torch.minimum(gap_r, gap_o)
+    near = (closest < NEAR_MISS_M) & (status != COLLIDED)
+    per_episode_r = gap_r.amin(1)
+    per_episode_r = per_episode_r[torch.isfinite(per_episode_r)]
+    return {
+        'time_to_goal_ratio': float(ratio.mean()) if ratio.numel() else math.nan,
+        'angular_roughness': rough_sum / rough_count if rough_count else math.nan,
+        'closest_robot_m': float(per_episode_r.mean()) if per_episode_r.numel() else math.nan,
+        'closest_obstacle_m': float(gap_o.amin(1).mean()),
+        'near_miss_share': float(near.double().mean()),
+    }
 
 
 # ---------------------------------------------------------------------------- output
@@ -444,7 +538,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--plot', default=None, help='draw episode --plot-episode here (PNG)')
     p.add_argument('--plot-episode', type=int, default=0)
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    add_realism_arguments(p)
     return p
+
+
+def add_realism_arguments(p: argparse.ArgumentParser, default: str = 'tb3') -> None:
+    """``--realism PROFILE`` and one ``--<knob>`` override per realism knob."""
+    p.add_argument('--realism', default=default,
+                   help=f'realism profile: {" | ".join(PROFILES)} (default {default}; '
+                        f'config/realism/<profile>.yaml)')
+    group = p.add_argument_group("realism knobs (override the profile's value)")
+    for knob in KNOBS:
+        group.add_argument('--' + knob.replace('_', '-'), dest=f'knob_{knob}', default=None,
+                           metavar='VALUE')
+
+
+def realism_from_args(args: argparse.Namespace) -> RealismSettings:
+    """Return the settings of ``--realism`` with the knob overrides of the command line."""
+    if args.realism not in PROFILES:
+        raise UsageError(f'unknown realism profile {args.realism!r}; choose one of: '
+                         f'{", ".join(PROFILES)}')
+    overrides = {k: getattr(args, f'knob_{k}') for k in KNOBS
+                 if getattr(args, f'knob_{k}') is not None}
+    return load_realism(args.realism, **overrides)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -462,11 +578,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.plot is not None and not 0 <= args.plot_episode < max(args.episodes, 1):
         raise UsageError(f'--plot-episode must be in [0, {args.episodes}), '
                          f'got {args.plot_episode}')
+    realism = realism_from_args(args)
     result = run_eval(args.scenario, robots, args.method, args.episodes, args.seed,
                       policy=args.policy, batch=args.batch, refine_solver=args.refine_solver,
                       progress=not args.no_progress, record_trajectories=args.plot is not None,
-                      threads=args.threads or None)
+                      threads=args.threads or None, realism=realism)
     print(f'scenario={args.scenario} robots={robots} episodes={args.episodes} '
+          f'realism={result["realism"]["profile"]} distinct_episodes='
+          f'{result["distinct_episodes"]} '
           f'seed={args.seed} policy={result["policy"]} refine_solver={result["refine_solver"]}'
           f' ({result["robot_steps"]} robot-steps in {result["wall_s"]:.1f} s; decision time '
           f'{result["decision_ms_basis"]})')

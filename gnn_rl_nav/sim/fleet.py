@@ -289,7 +289,12 @@ class FleetEnv:
         return flat
 
     def _publish_and_deliver(self, due: torch.Tensor) -> None:
-        """Robots at their tick publish their belief state; deliver what is due now."""
+        """
+        Robots at their tick publish their belief state; deliver what is due now.
+
+        Called at the end of a physics step, so a state published at time t with no delay is
+        seen by every robot deciding at t.
+        """
         r, w = self.realism, self.world
         v = w.vel[..., 0]
         vel = torch.stack((v * torch.cos(self.belief_yaw), v * torch.sin(self.belief_yaw)), -1)
@@ -328,9 +333,7 @@ class FleetEnv:
     def _step_realism(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
         r, w, s = self.realism, self.world, self.spec
         b, n = w.batch, w.num_robots
-        due = self.due()
-        deciding = due & (w.status == ACTIVE)
-        self._publish_and_deliver(due)
+        deciding = self.due() & (w.status == ACTIVE)
         # Commands: decided now, at the wheels latency_steps later (held in between).
         self._cmd_queue.append((cmd.reshape(b, n, 2).to(w.dtype), deciding))
         while len(self._cmd_queue) > r.latency_steps:
@@ -373,4 +376,7 @@ class FleetEnv:
             flat_time[rows] = new_time
             self.stack = flat_stack.view(b, n, s.frames, s.beams)
             self.stack_time = flat_time.view(b, n, s.frames)
+        # The robots whose tick is now publish the state they will decide from; delivery of
+        # what is due now (with no delay: these very states, before anyone decides).
+        self._publish_and_deliver(self.due())
         return flat
