@@ -1,0 +1,486 @@
+"""
+``gnn-rl-nav arena``: the hard benchmark, scenario x robots x realism profile x method.
+
+The grid (:data:`GRID`) crosses the arena's scenarios (``config/scenarios``: circle up to 32
+robots, swap, doorway, corridor, trap, dense and random crowds) with the realism profiles
+``ideal`` and ``tb3`` (``config/realism``) and the five methods (our three pipeline variants,
+ORCA, classic APF). Every row is :func:`gnn_rl_nav.eval.harness.run_eval` with the same seed,
+so the methods of a row meet the very same episodes. Each row's result is cached as JSON under
+``--rows-dir`` (default ``docs/arena/rows``) with the trajectories of its episode 0 beside it
+(``.npz``, sampled every 0.5 s); a later run reuses every row whose settings match (seed,
+episodes, policy hash, solver, realism, step limit), so an interrupted grid continues where it
+stopped. ``--jobs`` runs rows in parallel processes (one torch thread each).
+
+It writes ``docs/arena.md``: one table per scenario (success / collision / timeout %, extra
+distance, time to goal over the straight line at full speed, angular roughness of the motion,
+closest approach to robots and to obstacles, near-miss share, decision time per robot as a
+ratio to ORCA's on the same row), a summary (our best variant vs ORCA vs APF under ``tb3``), and
+one figure per scenario (episode 0 of the best and of the worst method, ``tb3``, most robots);
+it prints the grid's wall time.
+
+What each method sees (the same episodes, the same realism):
+
+* ``gnn-rl``, ``gnn-rl-apf``, ``gnn-rl-apf-lagrangian``: the 3-frame LiDAR stack (a frame per
+  scan that arrived), the goal and the K nearest neighbours' states as they reached the robot,
+  all in the frame of the pose it believes it has;
+* ``apf``: the same observation (newest scan frame and the neighbours);
+* ``orca``: its believed pose, the neighbours' states as they reached it, and the *true*
+  obstacle polygons (no LiDAR); see :mod:`gnn_rl_nav.eval.baselines`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import as_completed, ProcessPoolExecutor
+from dataclasses import dataclass
+import datetime
+import json
+import math
+import multiprocessing
+import os
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from gnn_rl_nav.eval.harness import (
+    ALL_METHODS,
+    EpisodeTrace,
+    file_sha256,
+    REFINE_SOLVERS,
+    resolve_policy,
+    run_eval,
+    save_json,
+    UsageError,
+)
+from gnn_rl_nav.sim.realism import load_realism, PROFILES
+
+#: (scenario, robot counts) of the arena, in the order of ``docs/arena.md``.
+GRID: tuple[tuple[str, tuple[int, ...]], ...] = (
+    ('circle', (8, 16, 32)),
+    ('swap', (8,)),
+    ('doorway', (4,)),
+    ('corridor', (6,)),
+    ('trap', (1, 4)),
+    ('dense', (8, 12)),
+    ('random', (50, 80)),
+)
+METHODS = ALL_METHODS
+PIPELINE = ALL_METHODS[:3]
+METHOD_LABELS = {'gnn-rl': 'GNN-RL', 'gnn-rl-apf': 'GNN-RL-APF',
+                 'gnn-rl-apf-lagrangian': 'GNN-RL-APF-Lagrangian', 'orca': 'ORCA (RVO2)',
+                 'apf': 'APF (classic)'}
+SCENARIO_NOTES = {
+    'circle': 'robots on a circle (random rotation, radius and spacing jitter) cross to the '
+              'antipode; 15 m x 15 m, open',
+    'swap': 'two columns of robots 7 m apart exchange sides head-on; 12 m x 12 m, open',
+    'doorway': 'two rooms joined by one 0.8-1.2 m door, robots crossing both ways; 10 m x 8 m',
+    'corridor': 'a 6 m long, 1.2-1.6 m wide corridor, robots entering from both ends; '
+                '14 m x 8 m',
+    'trap': 'a 1-3 m wall or U-shaped cul-de-sac between starts and goals; 10 m x 8 m',
+    'dense': '30 random obstacles, robots crossing the 20 m x 20 m map',
+    'random': 'random starts and goals >= 10 m apart on an open 20 m x 20 m map',
+}
+TRACE_EVERY = 5  # keep one trajectory sample in 5 (0.5 s) in the cached traces
+DEFAULT_SEED = 2026
+DEFAULT_EPISODES = 30
+
+
+@dataclass
+class Row:
+    """One cell of the grid and its result (None until computed or reused)."""
+
+    scenario: str
+    robots: int
+    profile: str
+    method: str
+    result: dict | None = None
+    skipped: str | None = None
+    cached: bool = False
+
+    @property
+    def key(self) -> str:
+        return f'{self.profile}/{self.scenario}_n{self.robots}_{self.method}'
+
+
+def plan_rows(scenarios: list[str] | None, profiles: list[str], methods: list[str],
+              robots: dict[str, tuple[int, ...]] | None = None) -> list[Row]:
+    """List the grid's rows, ``tb3`` first (the headline profile), then in :data:`GRID` order."""
+    rows = []
+    order = sorted(profiles, key=lambda p: (p != 'tb3', p))
+    grid = dict(GRID)
+    names = scenarios or [name for name, _ in GRID]
+    for profile in order:
+        for name in names:
+            counts = (robots or {}).get(name, grid.get(name, ()))
+            for n in counts:
+                rows += [Row(name, n, profile, m) for m in methods]
+    return rows
+
+
+def _trace_file(rows_dir: Path, row: Row) -> Path:
+    return rows_dir / f'{row.key}.npz'
+
+
+def save_trace(trace: EpisodeTrace, path: Path) -> None:
+    """Write episode 0's trajectories, one sample in :data:`TRACE_EVERY`, float16."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pos = trace.positions
+    keep = np.unique(np.r_[np.arange(0, len(pos), TRACE_EVERY), len(pos) - 1])
+    np.savez_compressed(
+        path, map_size=trace.map_size, circles=trace.circles, boxes=trace.boxes,
+        start=trace.start, goal=trace.goal, positions=pos[keep].astype(np.float16),
+        status=trace.status, meta=np.array(json.dumps({
+            'scenario': trace.scenario, 'method': trace.method, 'robots': trace.robots,
+            'episode': trace.episode, 'goal_tolerance': trace.goal_tolerance,
+            'robot_radius': trace.robot_radius})))
+
+
+def load_trace(path: Path) -> EpisodeTrace:
+    """Read a trace written by :func:`save_trace`."""
+    with np.load(path) as data:
+        meta = json.loads(str(data['meta']))
+        return EpisodeTrace(map_size=data['map_size'], circles=data['circles'],
+                            boxes=data['boxes'], start=data['start'], goal=data['goal'],
+                            positions=data['positions'].astype(np.float64),
+                            status=data['status'], **meta)
+
+
+def _wanted(row: Row, args) -> dict:
+    policy_file = resolve_policy(row.method, None)
+    return {
+        'episodes': args.episodes, 'seed': args.seed,
+        'policy_sha256': file_sha256(policy_file) if policy_file else None,
+        'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian' else None,
+        'arena_max_steps': args.max_steps,
+        'realism': {'profile': row.profile, **load_realism(row.profile).as_dict()},
+    }
+
+
+def _cached(row: Row, args) -> dict | None:
+    path = args.rows_dir / f'{row.key}.json'
+    if args.fresh or not path.is_file() or not _trace_file(args.rows_dir, row).is_file():
+        return None
+    old = json.loads(path.read_text(encoding='utf-8'))
+    want = _wanted(row, args)
+    return old if all(old.get(k) == v for k, v in want.items()) else None
+
+
+def compute_row(row: Row, args) -> tuple[Row, float]:
+    """Run one row (in a worker process); saves its JSON and trace. Returns it and its time."""
+    import torch
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    try:
+        want = _wanted(row, args)
+        result = run_eval(row.scenario, row.robots, row.method, args.episodes, args.seed,
+                          refine_solver=args.refine_solver, progress=False,
+                          record_trajectories=1, threads=1, max_steps=args.max_steps,
+                          realism=row.profile)
+    except (FileNotFoundError, ValueError) as exc:  # a missing policy, solver or binding
+        row.skipped = str(exc)
+        return row, time.perf_counter() - t0
+    traces = result.pop('trajectories', None)
+    if traces:
+        save_trace(traces[0], _trace_file(args.rows_dir, row))
+    result['arena_max_steps'] = want['arena_max_steps']
+    result['policy'] = (os.path.relpath(result['policy'], args.rows_dir.parent)
+                        if result.get('policy') else None)
+    save_json(result, args.rows_dir / f'{row.key}.json')
+    row.result = result
+    return row, time.perf_counter() - t0
+
+
+# ---------------------------------------------------------------------------- markdown
+def _f(x, spec: str, scale: float = 1.0) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return '-'
+    return format(x * scale, spec)
+
+
+def _rank(r: dict) -> tuple:
+    """Sort key, best first: success, then fewer collisions, then a quicker arrival."""
+    ttg = r.get('time_to_goal_ratio')
+    return (-r['success_rate'], r['collision_rate'],
+            ttg if ttg is not None and not math.isnan(ttg) else math.inf)
+
+
+COLUMNS = ('Robots', 'Profile', 'Method', 'Success %', 'Collision %', 'Timeout %',
+           'Extra distance %', 'Time to goal (x straight)', 'Angular roughness (rad/s)',
+           'Closest robot (m)', 'Closest obstacle (m)', 'Near misses %',
+           'Decision time (x ORCA)', 'Episodes (distinct)')
+
+
+def scenario_table(rows: list[Row]) -> str:
+    """Return the markdown table of one scenario's rows."""
+    lines = ['| ' + ' | '.join(COLUMNS) + ' |', '|' + '---|' * len(COLUMNS)]
+    orca = {(r.robots, r.profile): r.result for r in rows if r.method == 'orca' and r.result}
+    for r in rows:
+        res = r.result
+        if res is None:
+            lines.append(f'| {r.robots} | {r.profile} | {METHOD_LABELS[r.method]} | '
+                         f'not run: {r.skipped or "pending"} |' + ' |' * (len(COLUMNS) - 4))
+            continue
+        base = orca.get((r.robots, r.profile))
+        ratio = (res['decision_ms_mean'] / base['decision_ms_mean']
+                 if base and res.get('decision_ms_mean') and base.get('decision_ms_mean')
+                 else None)
+        cells = [str(r.robots), r.profile, METHOD_LABELS[r.method],
+                 _f(res['success_rate'], '.1f', 100), _f(res['collision_rate'], '.1f', 100),
+                 _f(res['timeout_rate'], '.1f', 100),
+                 _f(res['extra_distance_ratio'], '.1f', 100),
+                 _f(res.get('time_to_goal_ratio'), '.2f'),
+                 _f(res.get('angular_roughness'), '.3f'),
+                 _f(res.get('closest_robot_m'), '.3f'), _f(res.get('closest_obstacle_m'), '.3f'),
+                 _f(res.get('near_miss_share'), '.1f', 100), _f(ratio, '.2f'),
+                 f'{res["episodes"]} ({res.get("distinct_episodes", "-")})']
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def summary_table(rows: list[Row], profile: str = 'tb3') -> str:
+    """Our best pipeline variant vs ORCA vs APF per (scenario, robots) under ``profile``."""
+    lines = ['| Scenario | Robots | Ours: best variant, success % (collision %) | ORCA % (coll.) '
+             '| APF % (coll.) |', '|---|---|---|---|---|']
+    keys = list(dict.fromkeys((r.scenario, r.robots) for r in rows if r.profile == profile))
+    for scenario, n in keys:
+        here = {r.method: r.result for r in rows
+                if (r.scenario, r.robots, r.profile) == (scenario, n, profile) and r.result}
+        ours = sorted((m for m in PIPELINE if m in here), key=lambda m: _rank(here[m]))
+
+        def cell(res: dict | None) -> str:
+            if res is None:
+                return 'not run'
+            succ, coll = _f(res['success_rate'], '.1f', 100), _f(res['collision_rate'], '.1f', 100)
+            return f'{succ} ({coll})'
+
+        best = f'{cell(here[ours[0]])} {METHOD_LABELS[ours[0]]}' if ours else 'not run'
+        lines.append(f'| {scenario} | {n} | {best} | {cell(here.get("orca"))} | '
+                     f'{cell(here.get("apf"))} |')
+    return '\n'.join(lines)
+
+
+def make_figures(rows: list[Row], args) -> dict[str, Path]:
+    """One figure per scenario: episode 0 of its best and worst method (tb3, most robots)."""
+    from gnn_rl_nav.eval.plot import plot_episodes
+
+    out = {}
+    for scenario in dict.fromkeys(r.scenario for r in rows):
+        done = [r for r in rows if r.scenario == scenario and r.result
+                and _trace_file(args.rows_dir, r).is_file()]
+        if not done:
+            continue
+        profile = 'tb3' if any(r.profile == 'tb3' for r in done) else done[0].profile
+        n = max(r.robots for r in done if r.profile == profile)
+        cands = sorted((r for r in done if r.profile == profile and r.robots == n),
+                       key=lambda r: _rank(r.result))
+        picks = [cands[0]] if len(cands) == 1 else [cands[0], cands[-1]]
+        panels = []
+        for label, r in zip(('best', 'worst'), picks, strict=False):
+            trace = load_trace(_trace_file(args.rows_dir, r))
+            ok = int((trace.status == 1).sum())
+            panels.append((trace, f'{label}: {METHOD_LABELS[r.method]} '
+                                  f'({100 * r.result["success_rate"]:.0f} % of the row), '
+                                  f'episode 0: {ok}/{n} reached'))
+        out[scenario] = plot_episodes(
+            panels, args.figures_dir / f'arena_{scenario}.png', columns=len(panels),
+            suptitle=f'{scenario}, {n} robots, realism {profile}')
+    return out
+
+
+def write_markdown(rows: list[Row], figures: dict[str, Path], args, command: str,
+                   wall_s: float) -> Path:
+    """Write ``docs/arena.md`` (``args.out``)."""
+    from gnn_rl_nav.eval.report import _git_commit
+
+    out = args.out
+    done = [r for r in rows if r.result]
+    computed = sum(1 for r in done if not r.cached)
+    date = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d')
+    tb3, ideal = load_realism('tb3'), load_realism('ideal')
+    knobs = ', '.join(f'{k} {v}' for k, v in tb3.as_dict().items() if v != getattr(ideal, k))
+    lines = [
+        '# The arena: where the methods separate',
+        '',
+        f'Generated by `{command}` (commit {_git_commit()}, {date}): {len(done)} of '
+        f'{len(rows)} rows ({computed} computed in this run, the rest reused); grid wall time '
+        f'of this run {wall_s / 60:.1f} min.',
+        '',
+        f'- Seed {args.seed} for every row (every method of a row meets the same episodes); '
+        f'{args.episodes} episodes a row' + (f', step limit {args.max_steps}'
+                                             if args.max_steps else '') + '.',
+        f"- Realism: `ideal` (the paper's synchronous world) and `tb3` ({knobs}; every value "
+        'and its source in `config/realism/tb3.yaml`).',
+        f'- GNN-RL-APF-Lagrangian refinement solver: `{args.refine_solver}`. Policies: the '
+        'shipped ones (`gnn_rl_nav/policies/`).',
+        '- What each method sees: the pipeline variants and APF the 3-frame LiDAR stack (a '
+        "frame per arrived scan), the goal and the neighbours' states as they reached the "
+        'robot, in the frame of the pose it believes it has; ORCA its believed pose, the same '
+        'late and lossy neighbour states, and the true obstacle polygons (no LiDAR); one RVO2 '
+        'query per robot on its own view (under `ideal`: one joint RVO2 step per world).',
+        '- Raw rows: `arena/rows/<profile>/<scenario>_n<N>_<method>.json` (and `.npz`: '
+        "episode 0's trajectories).",
+        '',
+        '## How to read the tables',
+        '',
+        '- **Success / collision / timeout %**: share of robots (Eq. 6 collisions: closer than '
+        'R_s to an obstacle or 2 R_s to a robot; a collided robot stays as an obstacle).',
+        '- **Extra distance %**: path length over the straight line, minus 1, successful '
+        'robots. **Time to goal**: arrival time over the straight line at full speed '
+        '(0.22 m/s), successful robots.',
+        '- **Angular roughness**: mean change of the angular velocity between consecutive '
+        '0.1 s samples while moving [rad/s] (lower is smoother).',
+        '- **Closest robot / obstacle**: per episode the smallest surface-to-surface gap to '
+        'another robot / to a static obstacle or wall, averaged over the episodes [m] '
+        '(negative: a collision). **Near misses %**: robots that came closer than d_safe = '
+        '0.2 m (surface to surface) to anything without colliding.',
+        "- **Decision time (x ORCA)**: mean decision time per robot over ORCA's on the same "
+        'row (pipeline and APF: one batched call for every deciding robot, divided by their '
+        'number; ORCA: a Python loop of RVO2 calls).',
+        '- **Episodes (distinct)**: episodes, and how many had distinct start/goal layouts.',
+        '',
+        '## Summary (realism `tb3`)',
+        '',
+        summary_table(rows, 'tb3'),
+        '',
+        '## Summary (realism `ideal`)',
+        '',
+        summary_table(rows, 'ideal'),
+        '',
+    ]
+    for scenario in dict.fromkeys(r.scenario for r in rows):
+        lines += [f'## {scenario}', '', f'{SCENARIO_NOTES.get(scenario, "")} '
+                  f'(`config/scenarios/{scenario}.yaml`).', '']
+        lines += [scenario_table([r for r in rows if r.scenario == scenario]), '']
+        if scenario in figures:
+            rel = os.path.relpath(figures[scenario], out.parent)
+            lines += [f'![{scenario}]({rel})', '']
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text('\n'.join(lines), encoding='utf-8')
+    return out
+
+
+# ---------------------------------------------------------------------------- CLI
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # noqa: D401 - argparse's hook
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Command-line parser of ``gnn-rl-nav arena``."""
+    p = _Parser(prog='gnn-rl-nav arena', description=__doc__.strip().splitlines()[0])
+    p.add_argument('--seed', type=int, default=DEFAULT_SEED)
+    p.add_argument('--episodes', type=int, default=DEFAULT_EPISODES)
+    p.add_argument('--jobs', type=int, default=1, help='rows run in parallel processes')
+    p.add_argument('--scenarios', nargs='+', default=None,
+                   help=f'only these scenarios (default all: {" ".join(n for n, _ in GRID)})')
+    p.add_argument('--robots', nargs='+', default=None, metavar='SCENARIO=N[,N]',
+                   help="robot counts instead of the grid's, e.g. circle=8,16")
+    p.add_argument('--profiles', nargs='+', default=list(PROFILES))
+    p.add_argument('--methods', nargs='+', default=list(METHODS))
+    p.add_argument('--refine-solver', default='ipopt',
+                   help="gnn-rl-apf-lagrangian refinement (default ipopt, the navigator's)")
+    p.add_argument('--max-steps', type=int, default=None, help='step limit (smoke runs only)')
+    p.add_argument('--out', type=Path, default=Path('docs/arena.md'))
+    p.add_argument('--rows-dir', type=Path, default=None,
+                   help='row cache (default: arena/rows next to --out)')
+    p.add_argument('--figures-dir', type=Path, default=None,
+                   help='figures (default: figures next to --out)')
+    p.add_argument('--fresh', action='store_true', help='recompute every row')
+    p.add_argument('--no-progress', action='store_true')
+    return p
+
+
+def _parse_robots(items: list[str] | None) -> dict[str, tuple[int, ...]] | None:
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        name, sep, counts = item.partition('=')
+        try:
+            out[name] = tuple(int(c) for c in counts.split(','))
+        except ValueError:
+            raise UsageError(f'--robots needs SCENARIO=N[,N], got {item!r}') from None
+        if not sep or not out[name] or min(out[name]) < 1:
+            raise UsageError(f'--robots needs SCENARIO=N[,N], got {item!r}')
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``gnn-rl-nav arena`` (see :func:`build_parser`)."""
+    from tqdm import tqdm
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    for name, value, low in (('seed', args.seed, 0), ('episodes', args.episodes, 1),
+                             ('jobs', args.jobs, 1)):
+        if value < low:
+            raise UsageError(f'{name} must be >= {low}, got {value}')
+    if args.max_steps is not None and args.max_steps < 1:
+        raise UsageError(f'max-steps must be >= 1, got {args.max_steps}')
+    known = [n for n, _ in GRID]
+    for name in args.scenarios or []:
+        if name not in known:
+            raise UsageError(f'unknown arena scenario {name!r}; choose from {", ".join(known)}')
+    for m in args.methods:
+        if m not in METHODS:
+            raise UsageError(f'unknown method {m!r}; choose from {", ".join(METHODS)}')
+    for prof in args.profiles:
+        if prof not in PROFILES:
+            raise UsageError(f'unknown profile {prof!r}; choose from {", ".join(PROFILES)}')
+    if args.refine_solver not in REFINE_SOLVERS:
+        raise UsageError(f'unknown refine solver {args.refine_solver!r}')
+    robots = _parse_robots(args.robots)
+    args.rows_dir = args.rows_dir or args.out.parent / 'arena' / 'rows'
+    args.figures_dir = args.figures_dir or args.out.parent / 'figures'
+    command = 'gnn-rl-nav arena' + (' ' + ' '.join(argv) if argv else '')
+    scenarios = args.scenarios or (list(robots) if robots else None)
+    rows = plan_rows(scenarios, args.profiles, args.methods, robots)
+    t0 = time.perf_counter()
+    todo = []
+    for row in rows:
+        cached = _cached(row, args)
+        if cached is not None:
+            row.result, row.cached = cached, True
+        else:
+            todo.append(row)
+    print(f'arena: {len(rows)} rows, {len(rows) - len(todo)} reused, {len(todo)} to run '
+          f'(seed {args.seed}, {args.episodes} episodes, {args.jobs} jobs)', flush=True)
+    bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit='row', file=sys.stderr,
+               disable=args.no_progress, dynamic_ncols=True)
+    by_key = {r.key: r for r in rows}
+
+    def finished(row: Row, seconds: float) -> None:
+        by_key[row.key].result, by_key[row.key].skipped = row.result, row.skipped
+        r = row.result
+        what = (f'success {100 * r["success_rate"]:.1f} % (collision '
+                f'{100 * r["collision_rate"]:.1f} %)' if r else f'not run: {row.skipped}')
+        bar.write(f'{row.key}: {what}, {seconds:.1f} s')
+        bar.update(1)
+
+    try:
+        if args.jobs == 1:
+            for row in todo:
+                finished(*compute_row(row, args))
+        else:
+            ctx = multiprocessing.get_context('spawn')
+            with ProcessPoolExecutor(args.jobs, mp_context=ctx) as pool:
+                futures = [pool.submit(compute_row, row, args) for row in todo]
+                for fut in as_completed(futures):
+                    finished(*fut.result())
+    finally:
+        bar.close()
+        wall = time.perf_counter() - t0
+        figures = make_figures(rows, args)
+        path = write_markdown(rows, figures, args, command, wall)
+        print(f'wrote {path} ({sum(r.result is not None for r in rows)} of {len(rows)} rows, '
+              f'{len(figures)} figures)')
+        print(f'grid wall time: {wall:.1f} s ({wall / 60:.1f} min) for {len(todo)} rows run '
+              f'here with {args.jobs} jobs')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
