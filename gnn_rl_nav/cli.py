@@ -7,6 +7,7 @@ Subcommands (each module parses its own arguments, imported only when used):
 * ``ship``       a run's policy into ``gnn_rl_nav/policies/`` with its model card;
 * ``eval``       the paper's protocols for one method (``gnn_rl_nav.eval.harness``);
 * ``reproduce``  Tables 2-5 and Figs. 6-8 into ``docs/results.md`` (``gnn_rl_nav.eval.report``);
+* ``arena``      scenario x robots x realism x method into ``docs/arena.md``;
 * ``bench``      ``latency`` (decision time per robot), ``sim`` (simulator throughput),
   ``ros-latency`` (scan-in to cmd_vel-out of a navigator process over DDS), ``fleet`` (control
   rate of a fleet of navigator processes);
@@ -28,6 +29,7 @@ COMMANDS = {
     'ship': ('gnn_rl_nav.train.ship', 'copy a trained policy into policies/ with its card'),
     'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
     'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
+    'arena': ('gnn_rl_nav.eval.arena', 'the arena grid into docs/arena.md (issue 11)'),
     'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
     'demo': ('gnn_rl_nav.apps.demo', 'headless fleet demo over real DDS'),
     'record': ('gnn_rl_nav.apps.record', 'record a fleet run into an MCAP bag'),
