@@ -1,0 +1,65 @@
+"""
+``gnn-rl-nav arena`` end to end on a tiny grid: the CI smoke of the arena.
+
+Two one-robot and two-robot rows per profile and method, 2 episodes of 40 steps: well under a
+minute.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gnn_rl_nav.eval.arena import main, plan_rows, summary_table
+from gnn_rl_nav.eval.harness import UsageError
+
+
+def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, capsys):
+    out = tmp_path / 'arena.md'
+    argv = ['--robots', 'trap=1', 'swap=2', '--methods', 'gnn-rl-apf', 'orca', 'apf',
+            '--episodes', '2', '--max-steps', '40', '--seed', '3', '--out', str(out),
+            '--no-progress']
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert '12 to run' in printed and 'grid wall time:' in printed
+    text = out.read_text()
+    for heading in ('## Summary (realism `tb3`)', '## trap', '## swap'):
+        assert heading in text
+    assert text.count('| 1 | tb3 |') == 3 and text.count('| 2 | ideal |') == 3
+    row = json.loads((tmp_path / 'arena' / 'rows' / 'tb3' / 'trap_n1_orca.json').read_text())
+    assert row['realism']['profile'] == 'tb3' and row['episodes'] == 2
+    assert row['distinct_episodes'] == 2 and row['seed'] == 3
+    for key in ('time_to_goal_ratio', 'angular_roughness', 'closest_obstacle_m',
+                'near_miss_share'):
+        assert key in row
+    for name in ('arena_trap.png', 'arena_swap.png'):
+        png = tmp_path / 'figures' / name
+        assert png.read_bytes()[:4] == b'\x89PNG'
+    assert '](figures/arena_trap.png)' in text
+    # A second run reuses every row (resumable) and writes the same tables.
+    assert main(argv) == 0
+    assert '12 reused, 0 to run' in capsys.readouterr().out
+    assert out.read_text().split('## How to read')[1] == text.split('## How to read')[1]
+
+
+def test_arena__grid_puts_tb3_first_and_the_summary_compares_our_best_with_the_baselines():
+    rows = plan_rows(['trap'], ['ideal', 'tb3'], ['gnn-rl', 'gnn-rl-apf', 'orca', 'apf'])
+    assert [r.profile for r in rows[:8]] == ['tb3'] * 8
+    assert {r.robots for r in rows} == {1, 4}
+    for r, s in zip(rows, (0.5, 0.75, 0.9, 1.0) * 4, strict=True):
+        r.result = {'success_rate': s, 'collision_rate': 0.0, 'time_to_goal_ratio': 1.2}
+    table = summary_table(rows, 'tb3')
+    assert '| trap | 1 | 75.0 (0.0) GNN-RL-APF | 90.0 (0.0) | 100.0 (0.0) |' in table
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--scenarios', 'moon'], 'unknown arena scenario'),
+    (['--methods', 'teleport'], 'unknown method'),
+    (['--profiles', 'mars'], 'unknown profile'),
+    (['--episodes', '0'], 'episodes must be >= 1'),
+    (['--robots', 'circle=many'], 'SCENARIO=N'),
+])
+def test_arena__user_mistakes_are_usage_errors(argv, message, tmp_path):
+    with pytest.raises(UsageError, match=message):
+        main([*argv, '--out', str(tmp_path / 'a.md')])
