@@ -62,7 +62,6 @@ def _navigator_node(session, pose_source: str, **params):
         Parameter(k, value=v) for k, v in params.items()]
     node = rclpy.node.Node('navigator', namespace='/tb3_0', context=session.context,
                            parameter_overrides=overrides)
-    node.declare_parameter('initial_pose', [0.0, 0.0, 0.0])
     return session.add(node)
 
 
@@ -107,9 +106,6 @@ def test_pose_input__initialpose_replaces_initial_pose_in_the_odom_source(sessio
     assert pose_input.world_pose() == pytest.approx((-1.0, 2.0, math.pi / 2))
     _drive(pose_input, 2.04, 3.0, x0=0.208)
     assert pose_input.world_pose() == pytest.approx((-1.0, 2.2, math.pi / 2), abs=1e-9)
-    # Setting the initial_pose parameter again puts the odom frame there.
-    assert node.set_parameters([Parameter('initial_pose', value=[0.0, 0.0, 0.0])])[0].successful
-    assert pose_input.world_pose() == pytest.approx((0.4, 0.0, 0.0), abs=1e-9)
 
 
 def test_pose_input__parameters_are_validated_and_the_source_is_read_only(session):

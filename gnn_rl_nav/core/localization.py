@@ -388,15 +388,6 @@ class PoseEstimator:
         jump = 0.0 if before is None else math.hypot(after[0] - before[0], after[1] - before[1])
         return FixResult(FixOutcome.APPLIED, 'applied', jump)
 
-    def set_correction(self, correction: Pose2D) -> None:
-        """
-        Set the odom frame's pose in the world outright (a new ``initial_pose`` parameter).
-
-        :raises ValueError: on a non-finite pose.
-        """
-        self._correction = _checked_pose(correction, 'correction')
-        self._var = [0.0, 0.0, 0.0]
-
     # -- outputs ---------------------------------------------------------------------------
     @property
     def newest_stamp(self) -> float | None:

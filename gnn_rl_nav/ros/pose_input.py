@@ -8,8 +8,8 @@ the tick's two questions: where is the robot in the world (:meth:`PoseInput.worl
 must it stand still because of the localization (:meth:`PoseInput.stop_reason`).
 
 * ``pose_source: odom`` (default): world pose = ``initial_pose ∘ odometry``, as before; an
-  ``initialpose`` message (RViz's "2D Pose Estimate") replaces ``initial_pose`` until the
-  parameter is set again.
+  ``initialpose`` message (RViz's "2D Pose Estimate") replaces ``initial_pose`` (the
+  odom frame is put where the message says the robot is now).
 * ``pose_source: localization``: ``geometry_msgs/PoseWithCovarianceStamped`` fixes on
   ``localization_topic`` (relative, default ``amcl_pose``; slam_toolbox: ``pose``) correct the
   odometry at their stamps, and the robot dead-reckons between them; it does not move before
@@ -29,6 +29,7 @@ time, ``/clock`` under ``use_sim_time``); a zero stamp means "now" on the node's
 from __future__ import annotations
 
 import math
+import threading
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -119,11 +120,17 @@ class PoseInput:
     :param node: the node to declare parameters and subscriptions on.
     :param initial_pose: the ``initial_pose`` parameter's value (the odom frame in the world).
     :param world_frame: the frame fixes must be in.
+    :param callback_group: of the two subscriptions (the node's default group if ``None``).
+
+    Thread-safe: the estimator is used under one lock (odometry, fixes and the tick may come
+    from different threads of a MultiThreadedExecutor).
     """
 
-    def __init__(self, node: Node, initial_pose, world_frame: str) -> None:
+    def __init__(self, node: Node, initial_pose, world_frame: str,
+                 callback_group=None) -> None:
         self._node = node
         self._world_frame = world_frame
+        self._lock = threading.Lock()
         for spec in POSE_PARAMETERS:
             if not node.has_parameter(spec.name):
                 node.declare_parameter(spec.name, spec.default,
@@ -134,12 +141,11 @@ class PoseInput:
         seed = tuple(initial_pose) if self.settings.pose_source == 'odom' else None
         self.estimator = PoseEstimator(self.settings, seed)
         self.bad_fixes = 0  # messages that could not be read
-        self._resets_logged = 0
         if self.settings.pose_source == 'localization':
             node.create_subscription(PoseWithCovarianceStamped, self.topic, self._on_fix,
-                                     FIX_QOS)
+                                     FIX_QOS, callback_group=callback_group)
         node.create_subscription(PoseWithCovarianceStamped, INITIALPOSE_TOPIC,
-                                 self._on_initialpose, FIX_QOS)
+                                 self._on_initialpose, FIX_QOS, callback_group=callback_group)
         node.add_on_set_parameters_callback(self._on_set_parameters)
         node.add_post_set_parameters_callback(self._after_set_parameters)
 
@@ -157,14 +163,11 @@ class PoseInput:
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, params) -> None:
-        names = {p.name for p in params}
-        if names & set(POSE_PARAMETER_NAMES):
+        if {p.name for p in params} & set(POSE_PARAMETER_NAMES):
             values = {n: self._node.get_parameter(n).value for n in POSE_PARAMETER_NAMES}
-            self.settings = localization_settings(values)
-            self.estimator.settings = self.settings
-        if 'initial_pose' in names and self.settings.pose_source == 'odom':
-            pose = self._node.get_parameter('initial_pose').value
-            self.estimator.set_correction(tuple(float(v) for v in pose))
+            with self._lock:
+                self.settings = localization_settings(values)
+                self.estimator.settings = self.settings
 
     def world_frame_changed(self, world_frame: str) -> None:
         """Take a new world frame for the fixes (the node's ``world_frame`` parameter)."""
@@ -175,7 +178,8 @@ class PoseInput:
         """Feed one good odometry reading (odom frame) with its header stamp."""
         sec = stamp_to_sec(stamp) if (stamp.sec or stamp.nanosec) else self._now()
         try:
-            kept = self.estimator.add_odometry(sec, odom_pose)
+            with self._lock:
+                kept = self.estimator.add_odometry(sec, odom_pose)
         except ValueError as exc:  # the node checks odometry first: this is a backstop
             self._node.get_logger().warning(f'odometry not usable for the pose: {exc}',
                                             throttle_duration_sec=LOG_THROTTLE_S)
@@ -201,13 +205,17 @@ class PoseInput:
         fix = self._read(msg, self.topic)
         if fix is None:
             return
-        if not math.isfinite(fix.stamp):
-            fix = fix._replace(stamp=self._newest_stamp())
-        first = self.estimator.fixes == 0
-        result = self.estimator.add_fix(fix)
+        now = self._now()
+        with self._lock:
+            if not math.isfinite(fix.stamp):
+                newest = self.estimator.newest_stamp
+                fix = fix._replace(stamp=now if newest is None else newest)
+            first = self.estimator.fixes == 0
+            result = self.estimator.add_fix(fix)
+            pose = self.estimator.pose()
         log = self._node.get_logger()
         if result.applied and first:
-            x, y, yaw = self.estimator.pose() or fix.pose
+            x, y, yaw = pose
             log.info(f'localized by {self.topic}: ({x:.2f}, {y:.2f}, {yaw:.2f})')
         elif not result.applied:
             level = log.info if result.outcome is FixOutcome.NO_ODOMETRY else log.warning
@@ -219,7 +227,8 @@ class PoseInput:
         if fix is None:
             return
         stamp = fix.stamp if math.isfinite(fix.stamp) else None
-        result = self.estimator.set_pose(fix.pose, stamp)
+        with self._lock:
+            result = self.estimator.set_pose(fix.pose, stamp)
         log = self._node.get_logger()
         if result.applied:
             x, y, yaw = fix.pose
@@ -227,22 +236,20 @@ class PoseInput:
         else:
             log.warning(f'initialpose refused: {result.reason}')
 
-    def _newest_stamp(self) -> float:
-        newest = self.estimator.newest_stamp
-        return self._now() if newest is None else newest
-
     # -- outputs ----------------------------------------------------------------------------
     def world_pose(self):
         """Return the robot's world pose ``(x, y, yaw)`` at the newest odometry, or ``None``."""
-        return self.estimator.pose()
+        with self._lock:
+            return self.estimator.pose()
 
     def status(self) -> LocalizationStatus:
         """Return the estimator's status (localized, stale, reason, fix age, counts)."""
-        return self.estimator.status()
+        with self._lock:
+            return self.estimator.status()
 
     def stop_reason(self) -> str:
         """Return '' when the localization lets the robot drive, else why it must stand."""
-        status = self.estimator.status()
+        status = self.status()
         if not status.localized or status.stale:
             return status.reason
         return ''
