@@ -16,24 +16,21 @@ Turtlebot3 fleet meets: LDS-01 (360 beams over [0, 2*pi), 0.0 where nothing retu
 (varying beam count, NaN for empty bins), Gazebo and RPLIDAR (inf for no return; RPLIDAR drivers
 may publish a negative ``angle_increment``, i.e. angles reversed).
 
-:class:`ObservationSpec`, :func:`adapt_scan` and :class:`ScanStack` are numpy only and work
-without torch (the robot's torch-free install, :mod:`gnn_rl_nav.core.runtime`); the batched
-tensor builders below them need torch.
+:class:`ObservationSpec`, :func:`adapt_scan` and :class:`ScanStack` are numpy only: importing
+this module does not import torch (the robot's torch-free node, :mod:`gnn_rl_nav.core.runtime`,
+uses them); the batched tensor builders below them import torch when called.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-try:
+if TYPE_CHECKING:  # the tensor builders import torch when called (see the module docstring)
     import torch
-
-    from gnn_rl_nav.core.geometry import rotate_vectors, world_to_robot
-except ImportError:  # the robot's torch-free install: only the numpy part above is usable
-    torch = None
 
 
 @dataclass(frozen=True)
@@ -195,6 +192,8 @@ class ObservationBatch:
 
     def finite_rows(self) -> torch.Tensor:
         """(B,) True where every input of the row is finite."""
+        import torch
+
         ok = torch.isfinite(self.scan).flatten(1).all(1)
         ok &= torch.isfinite(self.goal).all(1) & torch.isfinite(self.vel).all(1)
         nbr_ok = torch.isfinite(self.nbr).all(-1) | ~self.nbr_mask
@@ -217,6 +216,10 @@ def select_neighbours(
     :param other_mask: (B, M) bool, True where the candidate is real.
     :return: ``nbr`` (B, K, 4) robot-frame (x, y, vx, vy) and ``nbr_mask`` (B, K), nearest first.
     """
+    import torch
+
+    from gnn_rl_nav.core.geometry import rotate_vectors, world_to_robot
+
     k = spec.max_neighbours
     b, m = other_pos.shape[:2]
     rel = world_to_robot(other_pos, pose)
@@ -266,6 +269,8 @@ def build_observation(
                            ('goal_world', goal_world, (b, 2))):
         if tuple(t.shape) != shape:
             raise ValueError(f'{name} must be {shape}, got {tuple(t.shape)}')
+    from gnn_rl_nav.core.geometry import world_to_robot
+
     goal = world_to_robot(goal_world[:, None, :], pose)[:, 0]
     nbr, nbr_mask = select_neighbours(pose, other_pos, other_vel, other_mask, spec)
     return ObservationBatch(scan=scan, goal=goal, vel=vel, nbr=nbr, nbr_mask=nbr_mask)
@@ -278,6 +283,8 @@ def scan_points(scan: torch.Tensor, spec: ObservationSpec) -> tuple[torch.Tensor
     :param scan: (B, beams) or (B, F, beams) ranges [m]; the newest frame is used.
     :return: points (B, beams, 2) [m] and mask (B, beams), True for real returns.
     """
+    import torch
+
     if scan.dim() == 3:
         scan = scan[:, -1]
     ang = torch.as_tensor(spec.beam_angles(), dtype=scan.dtype, device=scan.device)
