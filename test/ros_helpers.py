@@ -44,6 +44,7 @@ from sensor_msgs.msg import LaserScan
 
 from gnn_rl_nav.apps.launch import Process, ros_args, ros_domain, ros_env
 from gnn_rl_nav.core.robot import BURGER
+from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -150,9 +151,9 @@ class RosSession:
         return Recorder(self.node, msg_type, topic, qos, convert)
 
     def status(self, namespace: str) -> Recorder:
-        """Record a navigator's status topic, messages parsed from JSON."""
+        """Record a navigator's status topic, parsed (and checked) by NavigatorStatus."""
         return self.record(conv.String, f'{namespace}/navigator/status',
-                           convert=conv.status_from_msg)
+                           convert=lambda m: NavigatorStatus.from_json(m.data).to_dict())
 
     def close(self) -> None:
         self._stop.set()
@@ -450,7 +451,7 @@ class Tb3StandIn(Node):
         self._odom_pub.publish(msg)
 
 
-# -- fixtures (imported by the test modules) -------------------------------------------------
+# -- one test's ROS (the ``ros`` fixture of conftest.py) -------------------------------------
 class Ros:
     """One test's isolated ROS: its domain, the pytest process's session, its processes."""
 
@@ -488,41 +489,10 @@ class Ros:
             session.close()
 
 
-@pytest.fixture
-def ros(tmp_path):
-    """Give one test an isolated ROS domain (see :class:`Ros`)."""
-    with isolated_domain() as domain_id:
-        env = Ros(domain_id, tmp_path)
-        try:
-            yield env
-        finally:
-            env.close()
+def __getattr__(name: str):
+    """Return the fixtures that moved to ``conftest.py`` (old ``from ros_helpers import``)."""
+    if name in ('ros', 'untrained_policy', 'shipped_policy'):
+        import conftest
 
-
-@pytest.fixture(scope='session')
-def untrained_policy(tmp_path_factory) -> Path:
-    """Write a real policy file with untrained weights: for plumbing tests, not driving ones."""
-    import torch
-
-    from gnn_rl_nav.core.policy import GnnPolicy, PolicyConfig
-
-    torch.manual_seed(0)
-    path = tmp_path_factory.mktemp('policy') / 'untrained.pt'
-    GnnPolicy(PolicyConfig()).save(path, meta={'note': 'untrained, for ROS plumbing tests'})
-    return path
-
-
-@pytest.fixture
-def shipped_policy() -> Path:
-    """
-    Return the shipped trained policy; the driving tests skip until it exists.
-
-    ``GNN_RL_NAV_TEST_POLICY=FILE`` drives with a candidate policy instead (to check a trained
-    policy before shipping it).
-    """
-    candidate = os.environ.get('GNN_RL_NAV_TEST_POLICY')
-    if candidate:
-        return Path(candidate)
-    if not SHIPPED_POLICY.is_file():
-        pytest.skip('no shipped policy yet')
-    return SHIPPED_POLICY
+        return getattr(conftest, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -9,7 +9,6 @@ The ``fake_robot`` node in ``replay`` mode over real DDS, and the replay regress
 * replay regression: each bag in ``bags/`` replayed into a navigator with the policy and
   parameters it was recorded with reproduces the recorded commands (tolerance below).
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import bisect
 import contextlib
@@ -32,18 +31,14 @@ from rclpy.qos import (
     ReliabilityPolicy,
 )
 from rclpy.serialization import deserialize_message
-from ros_helpers import (  # noqa: F401 - ros and untrained_policy are fixtures
-    PLUMBING_METHOD,
-    ros,
-    untrained_policy,
-    wait_until,
-)
+from ros_helpers import PLUMBING_METHOD, wait_until
 from rosbags.rosbag2 import StoragePlugin
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.apps.fleet import file_sha256, RUN_KEY, shipped_policy
+from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.bag import BagReader
 
@@ -253,7 +248,7 @@ def replay_regression(ros, bag: Path, policy: Path, robot_index: int = 0) -> dic
         'in bags/README.md')
     robot = run['robots'][robot_index]
     ns = f"/{robot['name']}"
-    rec_status = [(t, json.loads(m.data)) for t, m in
+    rec_status = [(t, NavigatorStatus.from_json(m.data).to_dict()) for t, m in
                   _bag_topic(reader, f'{ns}/navigator/status', String)]
     rec_cmds = [(t, conv.twist_from_msg(m)) for t, m in
                 _bag_topic(reader, f'{ns}/cmd_vel', TwistStamped)]

@@ -6,12 +6,11 @@ installed ``fake_robot`` and ``navigator`` scripts, one navigator process per ro
 test that drives needs the shipped policy and skips until it exists; the plumbing test runs an
 untrained policy, which does not reach its goals: the demo must say so and exit 1.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import json
 
 import pytest
-from ros_helpers import isolated_domain, shipped_policy, untrained_policy  # noqa: F401
+from ros_helpers import isolated_domain
 
 from gnn_rl_nav import cli
 from gnn_rl_nav.apps import demo

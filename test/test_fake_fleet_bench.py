@@ -1,8 +1,7 @@
 """The fleet benchmark runs end to end on a small fleet (its figures are for the report)."""
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import pytest
-from ros_helpers import isolated_domain, untrained_policy  # noqa: F401 - a fixture
+from ros_helpers import isolated_domain
 
 from gnn_rl_nav.apps import bench_fleet
 

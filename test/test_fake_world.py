@@ -5,9 +5,7 @@ Each test starts the installed ``fake_robot`` script in its own process on an is
 and plays the navigators' part from the test process: it publishes ``cmd_vel`` and reads
 ``odom``, ``scan``, ``goal_pose`` and ``/fake_world/status``.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
-import json
 import math
 from pathlib import Path
 import sys
@@ -22,11 +20,12 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
-from ros_helpers import ParamClient, ros, wait_until  # noqa: F401 - ros is a fixture
+from ros_helpers import ParamClient, wait_until
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 import yaml
 
+from gnn_rl_nav.core.status import WorldStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.sim.world_file import load_world, world_from_dict
 
@@ -40,7 +39,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 def start_world(ros, world, ns='/sim', **params):
     """Start ``fake_robot`` in sim mode; return (process, world status recorder) once it runs."""
     status = ros.session.record(String, '/fake_world/status', RELIABLE,
-                                convert=lambda m: json.loads(m.data))
+                                convert=lambda m: WorldStatus.from_json(m.data).to_dict())
     proc = ros.navigator(ns, {'mode': 'sim', 'world': str(world), **params},
                          executable=FAKE_ROBOT)
     wait_until(lambda: status.last() is not None or not proc.alive(), START_TIMEOUT,

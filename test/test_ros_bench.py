@@ -1,8 +1,7 @@
 """The latency benchmark runs end to end (its numbers are for the report, not asserted tight)."""
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import pytest
-from ros_helpers import PLUMBING_METHOD, untrained_policy  # noqa: F401 - fixture
+from ros_helpers import PLUMBING_METHOD
 
 from gnn_rl_nav.apps import bench_latency
 

@@ -4,7 +4,6 @@
 The workspace is a copy of this repository under a temp dir (the build writes nothing here); the
 built executable then runs from the sourced install space, against an isolated ROS domain.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import importlib.util
 from pathlib import Path
@@ -13,12 +12,10 @@ import subprocess
 import sys
 
 import pytest
-from ros_helpers import (  # noqa: F401 - ros and untrained_policy are pytest fixtures
+from ros_helpers import (
     PLUMBING_METHOD,
     REPO,
-    ros,
     SHIPPED_POLICY,
-    untrained_policy,
     wait_until,
 )
 

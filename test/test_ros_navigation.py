@@ -4,16 +4,13 @@ Driving with the shipped trained policy: navigator processes against Turtlebot3 
 Each test skips (reason 'no shipped policy yet') until ``gnn_rl_nav/policies/gnn-rl-apf.pt``
 exists; no test drives with an untrained or fake policy.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import math
 
 import numpy as np
 import pytest
-from ros_helpers import (  # noqa: F401 - ros and shipped_policy are pytest fixtures
+from ros_helpers import (
     ROBOT_RADIUS,
-    ros,
-    shipped_policy,
     wait_until,
     World,
 )

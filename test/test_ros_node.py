@@ -8,7 +8,6 @@ These tests check the plumbing (topics, QoS, parameters, safety stops, fleet sta
 untrained policy file where a policy is needed; the driving tests that need the trained policy
 are in ``test_ros_navigation.py``.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import math
 import time
@@ -18,13 +17,11 @@ from nav_msgs.msg import Odometry, Path
 import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
-from ros_helpers import (  # noqa: F401 - pytest fixtures
+from ros_helpers import (
     needs_refine,
     ParamClient,
     PLUMBING_METHOD,
     point_segment_distance,
-    ros,
-    untrained_policy,
     wait_until,
     World,
 )

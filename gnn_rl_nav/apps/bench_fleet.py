@@ -55,7 +55,7 @@ def _loadavg() -> float | None:
 
 def window_stats(items: list, t_from: float, t_to: float) -> dict:
     """
-    Tick statistics of one navigator from its statuses ``(arrival time [s], status)``.
+    Tick statistics of one navigator from its statuses ``(arrival time [s], NavigatorStatus)``.
 
     :param t_from: start of the window (monotonic [s]); the status just before it is the base.
     :param t_to: end of the window.
@@ -69,18 +69,18 @@ def window_stats(items: list, t_from: float, t_to: float) -> dict:
     base = before[-1] if before else inside[0]
     t0, s0 = base
     t1, s1 = inside[-1]
-    ticks = s1['ticks'] - s0['ticks']
-    ms = [s['tick_ms'] for _, s in inside if s.get('tick_ms') is not None]
-    core = [s['core_ms'] for _, s in inside if s.get('core_ms') is not None]
+    ticks = s1.ticks - s0.ticks
+    ms = [s.tick_ms for _, s in inside if s.tick_ms is not None]
+    core = [s.core_ms for _, s in inside if s.core_ms is not None]
     times = [t for t, _ in inside]
     gaps = [b - a for a, b in zip(times[:-1], times[1:], strict=True)]
     return {'ticks': ticks, 'rate_hz': round(ticks / (t1 - t0), 2) if t1 > t0 else 0.0,
-            'overruns': s1['overruns'] - s0['overruns'],
+            'overruns': s1.overruns - s0.overruns,
             'tick_ms_p50': percentile(ms, 50, 2), 'tick_ms_p99': percentile(ms, 99, 2),
             'tick_ms_max': round(max(ms), 2) if ms else None,
             'core_ms_p50': percentile(core, 50, 2), 'core_ms_p99': percentile(core, 99, 2),
             'max_gap_ms': round(1e3 * max(gaps), 1) if gaps else None,
-            'states': sorted({s['state'] for _, s in inside})}
+            'states': sorted({s.state for _, s in inside})}
 
 
 def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
@@ -117,7 +117,7 @@ def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
                                + '\n'.join(result.commands))
     # The window: from warmup_s after the first navigating status to the end of the run.
     starts = [t for items in result.navigator_history.values()
-              for t, s in items if s['state'] != 'idle']
+              for t, s in items if s.state != 'idle']
     ends = [items[-1][0] for items in result.navigator_history.values() if items]
     t_from = (min(starts) if starts else 0.0) + warmup_s
     t_to = min(ends) if ends else t_from
@@ -125,15 +125,15 @@ def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
                  for name, items in sorted(result.navigator_history.items())}
     rates = [r['rate_hz'] for r in per_robot.values()]
     overruns = [r['overruns'] or 0 for r in per_robot.values()]
-    all_ms = [s['tick_ms'] for items in result.navigator_history.values()
-              for t, s in items if t_from <= t <= t_to and s.get('tick_ms') is not None]
+    all_ms = [s.tick_ms for items in result.navigator_history.values()
+              for t, s in items if t_from <= t <= t_to and s.tick_ms is not None]
     ticks = sum(r['ticks'] for r in per_robot.values())
     keeps = (bool(rates) and min(rates) >= TARGET_HZ * (1 - RATE_SLACK)
              and sum(overruns) <= OVERRUN_SLACK * ticks)
     run_s = max(result.run_s, 1e-9)
     cpu = {name: round(100.0 * s / run_s, 1) for name, s in result.cpu_run_s.items()}
     load = _loadavg()
-    world = result.world_status or {}
+    world = result.world_status
     return {
         'robots': robots, 'target_hz': TARGET_HZ, 'window_s': round(max(0.0, t_to - t_from), 2),
         'keeps_rate': keeps, 'rate_hz_min': min(rates, default=0.0),
@@ -145,7 +145,7 @@ def run(robots: int = 10, seconds: float = 30.0, warmup_s: float = 3.0,
         'per_robot': per_robot, 'method': result.method, 'policy': Path(result.policy).name,
         'navigator_params': dict(navigator_params or {}),
         'note': note, 'fleet_outcome': result.outcome,
-        'world_reached': world.get('reached'), 'world_collided': world.get('collided'),
+        'world_reached': world and world.reached, 'world_collided': world and world.collided,
         'start_s': round(result.start_s, 1), 'cpu_percent': cpu,
         'navigator_cpu_percent_mean': round(sum(v for k, v in cpu.items() if k != 'fake_world')
                                             / max(1, len(cpu) - 1), 1) if cpu else None,

@@ -40,6 +40,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.apps.launch import node_command, Process, ros_args, ros_domain, ros_env
+from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 
 TARGET_P99_MS = 20.0
@@ -94,12 +95,12 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
 
         def on_status(msg):
             now = time.monotonic()
-            status = conv.status_from_msg(msg)
+            status = NavigatorStatus.from_json(msg.data)
             with lock:
                 statuses.append((now, status))
-                scan = status.get('scan_stamp')
-                if 'cmd' in status and scan in sent and scan not in first_cmd:
-                    first_cmd[scan] = status['stamp']
+                scan = status.scan_stamp
+                if status.cmd is not None and scan in sent and scan not in first_cmd:
+                    first_cmd[scan] = status.stamp
 
         def on_cmd(msg):
             now = time.monotonic()
@@ -193,9 +194,9 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
             node.destroy_node()
             executor.shutdown()
             rclpy.try_shutdown(context=context)
-    tick_ms = [s['tick_ms'] for s in window if s.get('tick_ms') is not None]
-    core_ms = [s['core_ms'] for s in window if s.get('core_ms') is not None]
-    states = sorted({s['state'] for s in window})
+    tick_ms = [s.tick_ms for s in window if s.tick_ms is not None]
+    core_ms = [s.core_ms for s in window if s.core_ms is not None]
+    states = sorted({s.state for s in window})
     result = {
         'seconds': seconds, 'scans': len(latencies) + lost, 'answered': len(latencies),
         'unanswered': lost,
@@ -204,9 +205,9 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         'tick_ms_p50': _percentile(tick_ms, 50), 'tick_ms_p99': _percentile(tick_ms, 99),
         'tick_ms_max': max(tick_ms) if tick_ms else None,
         'core_ms_p50': _percentile(core_ms, 50), 'core_ms_p99': _percentile(core_ms, 99),
-        'ticks': after['ticks'] - before['ticks'],
-        'overruns': after['overruns'] - before['overruns'],
-        'neighbours_heard': len(after.get('fleet', [])), 'states': states,
+        'ticks': after.ticks - before.ticks,
+        'overruns': after.overruns - before.overruns,
+        'neighbours_heard': len(after.fleet), 'states': states,
         'control_rate_hz': params['control_rate_hz'], 'params': params,
         'target_p99_ms': TARGET_P99_MS,
     }

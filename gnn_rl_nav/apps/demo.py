@@ -41,34 +41,35 @@ from gnn_rl_nav.apps.fleet import (
     run_fleet,
 )
 from gnn_rl_nav.apps.trajectories import plot, world_history_from_bag
+from gnn_rl_nav.core.status import WorldStatus
 
 STOP_RESERVE_S = 12.0  # [s] of --timeout kept to stop the processes (8 s at most) and report
 
 
-def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
+def metrics(result: FleetResult, history: list[WorldStatus], wall_s: float) -> dict:
     """Compute the run's metrics (what ``metrics.json`` holds)."""
     world = result.world
-    final = history[-1] if history else result.world_status or {}
-    t_goals = final.get('goals_sent_t')
+    final = history[-1] if history else result.world_status
+    t_goals = final.goals_sent_t if final else None
     robots = []
-    for spec, r in zip(world['robots'], final.get('robots', []), strict=False):
+    for spec, r in zip(world['robots'], final.robots if final else [], strict=False):
         straight = math.dist(spec['start'][:2], spec['goal'])
-        t_end = r['reached_t'] if r['reached_t'] is not None else r['collided_t']
+        t_end = r.reached_t if r.reached_t is not None else r.collided_t
         robots.append({
-            'name': r['name'], 'state': r['state'], 'reached': r['state'] == 'reached',
-            'collided': r['state'] == 'collided', 'collision': r['collision'],
+            'name': r.name, 'state': r.state, 'reached': r.state == 'reached',
+            'collided': r.state == 'collided', 'collision': r.collision,
             'time_s': None if t_end is None or t_goals is None else round(t_end - t_goals, 2),
-            'path_length_m': r['path_length'], 'straight_line_m': round(straight, 3),
-            'goal_distance_m': r['goal_distance'], 'min_clearance_m': r['min_clearance']})
+            'path_length_m': r.path_length, 'straight_line_m': round(straight, 3),
+            'goal_distance_m': r.goal_distance, 'min_clearance_m': r.min_clearance})
     ticks = {}
     for name, items in result.navigator_history.items():
         statuses = [s for _, s in items]
-        ms = [s['tick_ms'] for s in statuses if s.get('tick_ms') is not None]
-        last = statuses[-1] if statuses else {}
-        ticks[name] = {'ticks': last.get('ticks'), 'overruns': last.get('overruns'),
+        ms = [s.tick_ms for s in statuses if s.tick_ms is not None]
+        last = statuses[-1] if statuses else None
+        ticks[name] = {'ticks': last and last.ticks, 'overruns': last and last.overruns,
                        'tick_ms_p50': percentile(ms, 50), 'tick_ms_p99': percentile(ms, 99),
-                       'tick_ms_max': last.get('tick_ms_max'),
-                       'bad_messages': last.get('bad_messages')}
+                       'tick_ms_max': last and last.tick_ms_max,
+                       'bad_messages': last and last.bad_messages}
     times = [r['time_s'] for r in robots if r['reached'] and r['time_s'] is not None]
     return {
         'outcome': result.outcome, 'completed': result.completed, 'reason': result.reason,
@@ -78,7 +79,7 @@ def metrics(result: FleetResult, history: list[dict], wall_s: float) -> dict:
         'time_s': max(times) if times and len(times) == len(robots) else None,
         'mean_time_s': round(sum(times) / len(times), 2) if times else None,
         'total_path_length_m': round(sum(r['path_length_m'] or 0.0 for r in robots), 3),
-        'min_separation_m': final.get('min_separation'), 'per_robot': robots,
+        'min_separation_m': final and final.min_separation, 'per_robot': robots,
         'navigators': ticks, 'start_s': round(result.start_s, 2),
         'run_s': round(result.run_s, 2), 'wall_s': round(wall_s, 2),
         'bag': None if result.bag is None else {

@@ -43,6 +43,7 @@ from gnn_rl_nav.apps.launch import (
     ros_env,
     stop_all,
 )
+from gnn_rl_nav.core.status import NavigatorStatus, WorldStatus
 
 RUN_KEY = 'gnn_rl_nav'  # custom_data key of the run description in metadata.yaml
 ROBOT_TOPICS = ('scan', 'odom', 'cmd_vel', 'goal_pose', 'plan', 'navigator/status')
@@ -151,10 +152,10 @@ class FleetResult:
     method: str
     policy: str
     domain_id: int
-    world_status: dict | None  # the last /fake_world/status
-    world_history: list  # every /fake_world/status received, in order
-    navigator_status: dict  # robot name -> the last navigator status
-    navigator_history: dict  # robot name -> [(arrival monotonic time [s], status), ...]
+    world_status: WorldStatus | None  # the last /fake_world/status
+    world_history: list  # [WorldStatus, ...] every /fake_world/status received, in order
+    navigator_status: dict  # robot name -> the last NavigatorStatus
+    navigator_history: dict  # robot name -> [(arrival monotonic time [s], NavigatorStatus)]
     start_s: float  # [s] from the first process to every navigator reporting
     run_s: float  # [s] from the goals to the end
     goals_sent: bool
@@ -188,7 +189,8 @@ class FleetMonitor:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.lock = threading.Lock()
-        self.world_history: list[dict] = []
+        self.world_history: list[WorldStatus] = []
+        self.bad_messages = 0  # statuses that did not parse (counted, not raised)
         self.nav_history: dict[str, list] = {n: [] for n in robot_names}
         self.writer = None
         self._subs = []
@@ -207,16 +209,24 @@ class FleetMonitor:
             self.executor.spin_once(timeout_sec=0.02)
 
     def _on_world(self, msg) -> None:
-        status = json.loads(msg.data)
+        try:
+            status = WorldStatus.from_json(msg.data)
+        except ValueError:
+            self.bad_messages += 1
+            return
         with self.lock:
             self.world_history.append(status)
 
     def _on_nav(self, name: str, msg) -> None:
-        status = json.loads(msg.data)
+        try:
+            status = NavigatorStatus.from_json(msg.data)
+        except ValueError:
+            self.bad_messages += 1
+            return
         with self.lock:
             self.nav_history[name].append((time.monotonic(), status))
 
-    def world(self) -> dict | None:
+    def world(self) -> WorldStatus | None:
         with self.lock:
             return self.world_history[-1] if self.world_history else None
 
@@ -498,23 +508,21 @@ def _watch(cfg: FleetConfig, monitor: FleetMonitor, procs: list[Process], t0: fl
         if dead:
             return 'process died', _exited(dead)
         world = monitor.world()
-        if world is not None and world.get('goals_sent_t') is not None and world['done']:
-            if world['collided']:
-                hits = [f"{r['name']} hit {r['collision']}" for r in world['robots']
-                        if r['state'] == 'collided']
+        if world is not None and world.goals_sent_t is not None and world.done:
+            if world.collided:
+                hits = [f'{r.name} hit {r.collision}' for r in world.robots
+                        if r.state == 'collided']
                 return 'collision', ', '.join(hits)
-            return 'completed', f"all {world['reached']} robots reached their goals"
+            return 'completed', f'all {world.reached} robots reached their goals'
         if now > end:
             if cfg.run_for_s is not None and now - t0 > cfg.run_for_s:
                 return 'stopped', f'ran for {cfg.run_for_s:g} s'
-            active = [r['name'] for r in (world or {}).get('robots', [])
-                      if r['state'] == 'active']
+            active = [r.name for r in (world.robots if world else []) if r.state == 'active']
             return 'timeout', (f'{len(active)} robot(s) still driving {now - t0:.0f} s after '
                                f"the goals: {', '.join(active)}")
         if world is not None and now - last_report > 10.0:
             last_report = now
-            say(f"t = {now - t0:5.1f} s: {world['reached']} reached, {world['collided']} "
-                'collided')
+            say(f't = {now - t0:5.1f} s: {world.reached} reached, {world.collided} collided')
         time.sleep(0.05)
 
 

@@ -12,9 +12,10 @@ from pathlib import Path
 
 from gnn_rl_nav.apps.fleet import RUN_KEY
 from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE, RobotState
+from gnn_rl_nav.core.status import WorldStatus
 
 
-def world_history_from_bag(bag: Path) -> list[dict]:
+def world_history_from_bag(bag: Path) -> list[WorldStatus]:
     """Return every ``/fake_world/status`` of a bag, decoded, in order."""
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
@@ -24,11 +25,11 @@ def world_history_from_bag(bag: Path) -> list[dict]:
     reader = BagReader(bag)
     if '/fake_world/status' not in reader.topics:
         return []
-    return [json.loads(deserialize_message(m.data, String).data)
+    return [WorldStatus.from_json(deserialize_message(m.data, String).data)
             for m in reader.messages(['/fake_world/status'])]
 
 
-def plot(world: dict, method: str, history: list[dict], path: Path, title: str) -> Path:
+def plot(world: dict, method: str, history: list[WorldStatus], path: Path, title: str) -> Path:
     """
     Draw a run's trajectories (the look of the paper's figures, ``eval/plot.py``).
 
@@ -44,12 +45,12 @@ def plot(world: dict, method: str, history: list[dict], path: Path, title: str) 
     start = np.array([r['start'] for r in world['robots']], dtype=float).reshape(n, 3)
     positions = [start[:, :2]]
     for status in history:
-        if status.get('goals_sent_t') is not None and len(status['robots']) == n:
-            positions.append(np.array([r['pose'][:2] for r in status['robots']], dtype=float))
-    final = history[-1]['robots'] if history else []
+        if status.goals_sent_t is not None and len(status.robots) == n:
+            positions.append(np.array([r.pose[:2] for r in status.robots], dtype=float))
+    final = history[-1].robots if history else []
     # A robot still 'active' when the run ended timed out.
     final_state = {'reached': RobotState.REACHED, 'collided': RobotState.COLLIDED}
-    codes = np.array([int(final_state.get(r['state'], RobotState.TIMEOUT)) for r in final]
+    codes = np.array([int(final_state.get(r.state, RobotState.TIMEOUT)) for r in final]
                      or [int(RobotState.TIMEOUT)] * n)
     trace = EpisodeTrace(
         scenario=world['name'], method=method, robots=n, episode=0,
@@ -68,8 +69,7 @@ def plot_bag(bag: Path, path: Path) -> Path:
 
     run = json.loads(BagReader(bag).custom_data[RUN_KEY])
     history = world_history_from_bag(bag)
-    final = history[-1] if history else {'reached': 0, 'collided': 0}
+    reached, collided = (history[-1].reached, history[-1].collided) if history else (0, 0)
     n = len(run['world']['robots'])
     return plot(run['world'], run['method'], history, path,
-                f"{Path(bag).name}: {final['reached']}/{n} reached, {final['collided']} "
-                'collided')
+                f'{Path(bag).name}: {reached}/{n} reached, {collided} collided')

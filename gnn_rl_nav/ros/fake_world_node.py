@@ -32,7 +32,6 @@ from __future__ import annotations
 
 from array import array
 from dataclasses import dataclass
-import json
 import math
 import time
 
@@ -46,6 +45,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE
+from gnn_rl_nav.core.status import WorldRobot, WorldStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fake_common import FakeRobotNode
 from gnn_rl_nav.ros.params import ParamSpec
@@ -407,36 +407,36 @@ class SimEngine:
             r.scan_pub.publish(msg)
             r.next_scan += scan_period * max(1, math.ceil((now - r.next_scan) / scan_period))
 
-    def status(self) -> dict:
+    def status(self) -> WorldStatus:
         """Return the world status (what ``/fake_world/status`` carries)."""
         w = self.world
         pose = w.pose[0].tolist()
         length = w.path_length[0].tolist()
         robots = []
         for i, r in enumerate(self.robots):
-            robots.append({
-                'name': r.name, 'pose': [_r(v) for v in pose[i]],
-                'goal': None if r.goal is None else [_r(v) for v in r.goal],
-                'goal_distance': None if r.goal is None else _r(math.hypot(
+            robots.append(WorldRobot(
+                name=r.name, pose=[_r(v) for v in pose[i]],
+                goal=None if r.goal is None else [_r(v) for v in r.goal],
+                goal_distance=None if r.goal is None else _r(math.hypot(
                     pose[i][0] - r.goal[0], pose[i][1] - r.goal[1])),
-                'state': r.state, 'path_length': _r(length[i]),
-                'reached_t': None if r.reached_t is None else _r(r.reached_t, 3),
-                'collided_t': None if r.collided_t is None else _r(r.collided_t, 3),
-                'collision': r.collision, 'min_clearance': _r(r.min_clearance),
-                'cmd': [_r(v) for v in r.cmd]})
+                state=r.state, path_length=_r(length[i]),
+                reached_t=None if r.reached_t is None else _r(r.reached_t, 3),
+                collided_t=None if r.collided_t is None else _r(r.collided_t, 3),
+                collision=r.collision, min_clearance=_r(r.min_clearance),
+                cmd=[_r(v) for v in r.cmd]))
         with_goal = [r for r in self.robots if r.goal is not None]
-        return {
-            'world': self.world_spec.name, 't': _r(time.monotonic() - self.t0, 3),
-            'goals_sent_t': None if self.goals_sent_t is None else _r(self.goals_sent_t, 3),
-            'robots': robots, 'reached': sum(r.state == 'reached' for r in self.robots),
-            'collided': sum(r.state == 'collided' for r in self.robots),
-            'min_separation': _r(self.min_separation),
-            'done': bool(with_goal) and self.goals_sent_t is not None
+        return WorldStatus(
+            world=self.world_spec.name, t=_r(time.monotonic() - self.t0, 3),
+            goals_sent_t=None if self.goals_sent_t is None else _r(self.goals_sent_t, 3),
+            robots=robots, reached=sum(r.state == 'reached' for r in self.robots),
+            collided=sum(r.state == 'collided' for r in self.robots),
+            min_separation=_r(self.min_separation),
+            done=bool(with_goal) and self.goals_sent_t is not None
             and all(r.state != 'active' for r in with_goal),
-            'events': list(self._events)}
+            events=list(self._events))
 
     def _publish_status(self) -> None:
-        self._status_pub.publish(String(data=json.dumps(self.status(), separators=(',', ':'))))
+        self._status_pub.publish(String(data=self.status().to_json()))
         self._events.clear()
 
 

@@ -1,0 +1,61 @@
+"""
+Fixtures of every test module (pytest finds them here: no imports in the test files).
+
+* ``ros``: one test's isolated ROS (a held domain id, the pytest process's rclpy session, the
+  processes it starts, stopped and their output printed at the end; see ``ros_helpers.Ros``);
+* ``untrained_policy``: a real policy file with untrained weights (plumbing tests);
+* ``shipped_policy``: the shipped trained policy, or ``GNN_RL_NAV_TEST_POLICY``; skips the test
+  when there is none.
+
+rclpy is imported only by the tests that use ``ros`` (through ``ros_helpers``).
+"""
+
+import os
+from pathlib import Path
+
+import pytest
+
+
+@pytest.fixture
+def ros(tmp_path):
+    """Give one test an isolated ROS domain (see ``ros_helpers.Ros``)."""
+    from ros_helpers import isolated_domain, Ros
+
+    with isolated_domain() as domain_id:
+        env = Ros(domain_id, tmp_path)
+        try:
+            yield env
+        finally:
+            env.close()
+
+
+@pytest.fixture(scope='session')
+def untrained_policy(tmp_path_factory) -> Path:
+    """Write a real policy file with untrained weights: for plumbing tests, not driving ones."""
+    import torch
+
+    from gnn_rl_nav.core.policy import GnnPolicy, PolicyConfig
+
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp('policy') / 'untrained.pt'
+    GnnPolicy(PolicyConfig()).save(path, meta={'note': 'untrained, for ROS plumbing tests'})
+    return path
+
+
+@pytest.fixture
+def shipped_policy() -> Path:
+    """
+    Return the shipped trained policy; the driving tests skip until it exists.
+
+    ``GNN_RL_NAV_TEST_POLICY=FILE`` drives with a candidate policy instead (to check a trained
+    policy before shipping it).
+    """
+    candidate = os.environ.get('GNN_RL_NAV_TEST_POLICY')
+    if candidate:
+        return Path(candidate)
+    from gnn_rl_nav.apps.fleet import shipped_policy as shipped
+
+    path = shipped()
+    if path is None:
+        pytest.skip('no shipped policy yet')
+    return path
