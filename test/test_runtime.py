@@ -215,3 +215,13 @@ def test_runtime__decides_with_torch_unimportable():
     backend, name, status, w, casadi = done.stdout.split()
     assert (backend, name, casadi) == ('onnx', 'gnn-rl-apf.onnx', 'False')
     assert int(status) in (rt.OK, rt.REFINE_FAILED_STOP) and np.isfinite(float(w))
+
+
+def test_navigator_node__does_not_load_torch_or_casadi_where_they_are_installed():
+    # A torch import anywhere in the node's imports costs ~240 MB of RSS and a second of CPU.
+    code = ('import sys; import gnn_rl_nav.ros.navigator_node; '
+            'print(sorted(m for m in ("torch", "casadi") if m in sys.modules))')
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ['[]'], done.stdout
