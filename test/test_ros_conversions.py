@@ -158,3 +158,25 @@ def test_status_msg__is_json_and_refuses_nan():
     assert conv.status_from_msg(msg) == {'state': 'idle', 'tick_ms': 1.5}
     with pytest.raises(ValueError):
         conv.status_msg({'tick_ms': math.nan})
+
+
+def test_fleet_state_from_cdr__reads_what_fleet_state_from_msg_reads():
+    import random
+
+    from rclpy.serialization import serialize_message
+
+    rng = random.Random(0)
+    for _ in range(50):
+        msg = conv.fleet_state_to_msg(
+            'tb3_' * rng.randint(1, 5), Time(sec=rng.randint(0, 2**31 - 1),
+                                             nanosec=rng.randint(0, 999_999_999)),
+            (rng.uniform(-9, 9), rng.uniform(-9, 9), rng.uniform(-3, 3)),
+            (rng.uniform(-1, 1), rng.uniform(-1, 1)), rng.uniform(-2, 2), 'm' * rng.randint(0, 9))
+        a, b = conv.fleet_state_from_msg(msg), conv.fleet_state_from_cdr(serialize_message(msg))
+        assert (a.name, a.velocity, a.yaw_rate) == (b.name, b.velocity, b.yaw_rate)
+        assert a.stamp == pytest.approx(b.stamp, abs=1e-9)
+        assert a.pose == pytest.approx(b.pose, abs=1e-12)
+    with pytest.raises(ValueError, match='name'):
+        conv.fleet_state_from_cdr(serialize_message(Odometry()))
+    with pytest.raises(ValueError):
+        conv.fleet_state_from_cdr(b'\x00\x01\x00\x00\x01')

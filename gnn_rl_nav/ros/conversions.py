@@ -215,3 +215,44 @@ def status_msg(status: dict) -> String:
 def status_from_msg(msg: String) -> dict:
     """Inverse of :func:`status_msg`."""
     return json.loads(msg.data)
+
+
+_CDR_LE = b'\x00\x01'  # encapsulation: plain CDR, little endian (what Fast DDS writes)
+_CDR_BE = b'\x00\x00'
+
+
+def fleet_state_from_cdr(data: bytes) -> FleetState:
+    """
+    Read a serialized ``/fleet/states`` Odometry without building the message object.
+
+    The reader thread of the navigator takes fleet states raw: building a Python Odometry (two
+    36-double covariances) costs ten times what this parse does, and a flood of states must not
+    cost the robot its CPU. Same result and errors as :func:`fleet_state_from_msg`.
+
+    :raises ValueError: a truncated or non-CDR buffer, no name, non-finite values.
+    """
+    import struct
+
+    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
+        raise ValueError('fleet state: not a CDR buffer')
+    end = '<' if data[:2] == _CDR_LE else '>'
+    body = memoryview(data)[4:]
+    try:
+        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
+        off = 12 + n_frame
+        off += -off % 4
+        (n_child,) = struct.unpack_from(end + 'I', body, off)
+        name = bytes(body[off + 4:off + 4 + n_child]).rstrip(b'\x00').decode('utf-8')
+        off += 4 + n_child
+        off += -off % 8
+        px, py, _pz, qx, qy, qz, qw = struct.unpack_from(end + '7d', body, off)
+        off += 7 * 8 + 36 * 8  # pose, its covariance
+        vx, vy, _vz, _ax, _ay, wz = struct.unpack_from(end + '6d', body, off)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'fleet state: unreadable buffer ({exc})') from None
+    if not name:
+        raise ValueError('fleet state without a robot name (child_frame_id is empty)')
+    if not _finite(px, py, vx, vy, wz):
+        raise ValueError(f'non-finite fleet state from {name!r}')
+    yaw = yaw_from_quaternion(Quaternion(x=qx, y=qy, z=qz, w=qw))
+    return FleetState(name, sec + nanosec * 1e-9, (px, py, yaw), (vx, vy), wz)

@@ -21,7 +21,8 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
 
 Threads (a MultiThreadedExecutor): the control tick (timer at ``control_rate_hz``, and at once
 on each scan with ``tick_on_scan``) has its own callback group; sensors and goals another; the
-fleet states a third (a flood cannot delay the sensors); the watchdog a fourth. Callbacks
+watchdog a third; the fleet states have a reader thread of their own, outside the executor (a
+flood cannot delay the sensors, nor hide a real neighbour behind its backlog). Callbacks
 convert, check with the ROS-free core and store; the tick builds the observation, calls the
 core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on onnxruntime, no torch; or the
 torch checkpoint with ``inference: torch``) and publishes.
@@ -111,10 +112,11 @@ from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module 
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
-# Read best effort (matches any writer), deep enough that a flood of other names between two
-# takes of the fleet thread does not push a real neighbour's state out of the reader's queue.
-FLEET_SUB_QOS = QoSProfile(depth=2000, reliability=ReliabilityPolicy.BEST_EFFORT,
+# Read best effort (matches any writer), deep enough for a burst of a large fleet between two
+# takes of the fleet reader thread (which takes everything there is, every FLEET_POLL_S).
+FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
                            history=HistoryPolicy.KEEP_LAST)
+FLEET_POLL_S = 0.005  # [s]
 
 WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
@@ -249,8 +251,8 @@ class NavigatorNode(Node):
         self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS)
         self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
-        tick_group, sensor_group, fleet_group, watchdog_group = (
-            MutuallyExclusiveCallbackGroup() for _ in range(4))
+        tick_group, sensor_group, watchdog_group = (
+            MutuallyExclusiveCallbackGroup() for _ in range(3))
         self.create_subscription(LaserScan, 'scan', self._on_scan, SENSOR_QOS,
                                  callback_group=sensor_group)
         self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_QOS,
@@ -263,8 +265,20 @@ class NavigatorNode(Node):
             callback_group=sensor_group)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS,
                                  callback_group=sensor_group)
-        self.create_subscription(Odometry, FLEET_TOPIC, self._on_fleet, FLEET_SUB_QOS,
-                                 callback_group=fleet_group)
+        # /fleet/states bypasses the executor: its per-message dispatch (a few hundred messages
+        # a second on a busy robot) is what a flood of other names starved the real neighbours
+        # with. A reader thread takes every message there is and does only cheap work with it,
+        # from a subscription of a helper node that no executor waits on.
+        self._fleet_node = rclpy.create_node(
+            f'{self.get_name()}_fleet_reader', namespace=self.get_namespace(),
+            context=self.context, use_global_arguments=False, start_parameter_services=False,
+            enable_rosout=False)
+        self._fleet_sub = self._fleet_node.create_subscription(
+            Odometry, self.resolve_topic_name(FLEET_TOPIC), lambda _: None, FLEET_SUB_QOS)
+        self._fleet_stop = threading.Event()
+        self._fleet_thread = threading.Thread(target=self._read_fleet, name='fleet_reader',
+                                              daemon=True)
+        self._fleet_thread.start()
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(settings.period, self._on_timer, clock=steady,
                                         callback_group=tick_group)
@@ -412,11 +426,33 @@ class NavigatorNode(Node):
             self._progress.reset(now)
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
-    def _on_fleet(self, msg: Odometry) -> None:
-        if msg.child_frame_id == self._fleet.own_name:
-            return  # own echo: the cheapest check first
+    def _read_fleet(self) -> None:
+        """Take every fleet state there is, every FLEET_POLL_S, until the node goes."""
+        take = self._fleet_sub.handle
+        while not self._fleet_stop.is_set():
+            taken = 0
+            try:
+                with take:
+                    while (item := take.take_message(Odometry, True)) is not None:
+                        self._on_fleet(item[0])
+                        taken += 1
+            except Exception as exc:  # noqa: BLE001 - shut down, or a message rcl cannot take
+                if self._fleet_stop.is_set() or not self.context.ok():
+                    return
+                self._bad_message('fleet', exc)
+            if not taken:
+                self._fleet_stop.wait(FLEET_POLL_S)
+
+    def destroy_node(self) -> None:
+        self._fleet_stop.set()
+        self._fleet_thread.join(timeout=1.0)
+        self._fleet_node.destroy_node()
+        super().destroy_node()
+
+    def _on_fleet(self, data: bytes) -> None:
+        """One serialized fleet state: parse (cheaply), check, keep or refuse."""
         try:
-            state = conv.fleet_state_from_msg(msg)
+            state = conv.fleet_state_from_cdr(data)
         except ValueError as exc:
             self._bad_message('fleet', exc)
             return
