@@ -228,6 +228,13 @@ def per_state_cpu(samples: list[tuple[float, float | None, dict]], t0: float) ->
             for state, (c, n) in acc.items() if n}
 
 
+def _quantiles(values: list[float]) -> dict:
+    if not values:
+        return {}
+    pick = lambda q: round(values[min(len(values) - 1, int(q * len(values)))], 3)  # noqa: E731
+    return {'p50': pick(0.5), 'p99': pick(0.99), 'n': len(values)}
+
+
 # -- one pipeline -------------------------------------------------------------------------------
 def run_pipeline(inference: str, core: int, idle_s: float, drive_s: float,
                  params: dict | None = None, start_timeout_s: float = 120.0) -> dict:
@@ -292,6 +299,9 @@ def run_pipeline(inference: str, core: int, idle_s: float, drive_s: float,
     drive = per_state_cpu(samples, t_drive)
     nav = drive.get('navigating', {})
     statuses = [s[2] for s in samples]
+    driving = [s[2] for s in samples if s[0] >= t_drive and s[2].get('state') == 'navigating']
+    core = sorted(float(s['core_ms']) for s in driving if s.get('core_ms') is not None)
+    tick = sorted(float(s['tick_ms']) for s in driving if s.get('tick_ms') is not None)
     shutil.rmtree(tmp, ignore_errors=True)
     busy = None
     if machine0 and machine1 and machine1[1] > machine0[1]:
@@ -308,6 +318,8 @@ def run_pipeline(inference: str, core: int, idle_s: float, drive_s: float,
         'ticks': {'navigating': nav.get('ticks', 0), 'idle': idle.get('idle', {}).get('ticks', 0)},
         'states_while_driving': {k: v['ticks'] for k, v in drive.items()},
         'arrivals': k,
+        # wall-clock of the decision (core) and of the whole tick while navigating [ms]
+        'core_ms': _quantiles(core), 'tick_ms': _quantiles(tick),
         'core': core,
         'machine_busy_while_driving': busy,
         'command': ' '.join(nav_cmd),
