@@ -680,19 +680,17 @@ def main(args=None) -> int:
                 node.stop_robot()
             except Exception:  # noqa: BLE001 - the context may already be shut down
                 pass
-        # A tick in progress may take a while: wait a little for it, else leave without it
-        # (the zero is out and the gate sends nothing else).
-        clean = spinner is None or executor.shutdown(timeout_sec=SHUTDOWN_ACK_S)
-        if clean and node is not None:
-            node.destroy_node()
-        if clean:
-            rclpy.try_shutdown()
         if spinner is not None:
-            # Interpreter teardown (torch, casadi) takes a second or more: the robot is
-            # stopped and DDS is closed, so leave now.
+            # The zero is out (acknowledged, or SHUTDOWN_ACK_S passed) and the gate sends
+            # nothing else. Tearing down the executor (a tick may be in flight), the DDS
+            # entities and the interpreter (torch, casadi) takes seconds on a busy robot:
+            # leave now; the others see this participant go when its lease ends.
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
     return 0
 
 
