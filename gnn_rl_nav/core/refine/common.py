@@ -23,7 +23,8 @@ D_SAFE = 0.2  # [m] default required clearance from a scan point (the paper's d_
 
 
 def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (),
-             non_negative: tuple[str, ...] = (), units: dict[str, str] | None = None) -> None:
+             non_negative: tuple[str, ...] = (), units: dict[str, str] | None = None,
+             flags: tuple[str, ...] = ()) -> None:
     """
     Check a settings dataclass; raise ``ValueError`` naming the class, field and unit.
 
@@ -31,6 +32,7 @@ def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (
 
     :param positive: fields that must be > 0; ``non_negative``: fields that must be >= 0.
     :param units: unit of a field for the message, e.g. ``{'max_shift': 'm'}``.
+    :param flags: fields that must be bools.
     """
     cls = type(obj).__name__
     units = units or {}
@@ -40,7 +42,10 @@ def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (
 
     for f in fields(obj):
         value = getattr(obj, f.name)
-        if f.name in ints:
+        if f.name in flags:
+            if not isinstance(value, bool):
+                raise ValueError(f'{cls}.{f.name} must be a bool, got {value!r}')
+        elif f.name in ints:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f'{cls}.{f.name} must be an int >= 1, got {value!r}')
         elif (isinstance(value, bool) or not isinstance(value, (int, float))

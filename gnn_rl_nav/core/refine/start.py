@@ -19,21 +19,23 @@ START_ANGLES = tuple(math.radians(a) for a in (0, 8, -8, 16, -16, 25, -25, 35, -
                                                 70, -70, 90, -90))
 START_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)
 START_OFFSETS = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.45, -0.45, 0.6, -0.6)  # [m] sideways
-START_CHUNK = 48  # candidates checked at once, cheapest first
+START_CHUNK = 48  # (start of the search: START_CHUNK // 6 candidates checked at once)
 # fractions of the way from the start to a solver's path that failed the verification
 BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 
 
+_ANG = np.asarray(START_ANGLES)
+_ROT_T = np.stack((np.stack((np.cos(_ANG), np.sin(_ANG)), -1),
+                   np.stack((-np.sin(_ANG), np.cos(_ANG)), -1)), -2)  # (A, 2, 2) transposed
+
+
 def candidates(q_ref: np.ndarray) -> np.ndarray:
     """(C, n, 2) candidates from one (n, 2) reference: START_ANGLES, _OFFSETS, _SCALES."""
-    ang = np.asarray(START_ANGLES)
-    c, s = np.cos(ang), np.sin(ang)
-    rot = np.stack((np.stack((c, -s), -1), np.stack((s, c), -1)), -2)  # (A, 2, 2)
-    paths = [np.einsum('aij,nj->ani', rot, q_ref)]
+    paths = [q_ref @ _ROT_T]  # (A, n, 2): each point turned by each angle
     n = q_ref.shape[0]
     if n > 2:
         pivot = q_ref[1]
-        tail = np.einsum('aij,nj->ani', rot, q_ref[2:] - pivot) + pivot
+        tail = (q_ref[2:] - pivot) @ _ROT_T + pivot
         head = np.broadcast_to(q_ref[:2], (len(START_ANGLES), 2, 2))
         paths.append(np.concatenate((head, tail), 1))
     # sideways: point i moves by min(1, 2 i / n) * offset across the reference's heading
@@ -52,6 +54,12 @@ def verified(paths: np.ndarray, points: np.ndarray, req: np.ndarray,
     return min_slack(slack(paths, points, req)) >= -feas_tol
 
 
+def _clear(paths: np.ndarray, points: np.ndarray, req: np.ndarray) -> np.ndarray:
+    """(C, n, K) distance - req of paths (C, n, 2) from points (K, 2), ``req`` (n, K) [m]."""
+    _, wx, wy, _, _, _ = closest(paths[..., 0], paths[..., 1], points[:, 0], points[:, 1])
+    return np.sqrt(wx * wx + wy * wy) - req
+
+
 def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
                    max_shift: float) -> tuple[np.ndarray, bool]:
     """
@@ -60,6 +68,10 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
     Candidates: Q_ref turned, bent, moved sideways and pulled in (:data:`START_ANGLES`,
     :data:`START_OFFSETS`, :data:`START_SCALES`; one is Q_ref itself), less those outside the
     box ``|q - q_ref| <= max_shift``; checked cheapest first against every point.
+
+    The search is exact but cheap: every live candidate is first checked against a small
+    *blocking* set of points (those Q_ref violates, then each point that made a cheaper
+    candidate fail), and only the cheapest survivors against all points.
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
@@ -74,13 +86,21 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
         points, req = points[near], req[:, near]
     if points.shape[0] == 0:
         return cand[0], True
-    px, py = points[:, 0], points[:, 1]
-    for first in range(0, cand.shape[0], START_CHUNK):  # the first feasible one is the closest
-        chunk = cand[first:first + START_CHUNK]
-        _, wx, wy, _, _, _ = closest(chunk[..., 0], chunk[..., 1], px, py)
-        ok = (np.sqrt(wx * wx + wy * wy) - req).min((-2, -1)) >= 0.0  # (C,)
-        if ok.any():
-            return chunk[int(ok.argmax())], True
+    block = np.flatnonzero(_clear(q_ref[None], points, req)[0].min(0) < 0.0)
+    live = np.arange(cand.shape[0])
+    while live.size:
+        if block.size:
+            ok = _clear(cand[live], points[block], req[:, block]).min((-2, -1)) >= 0.0
+            live = live[ok]
+        first = live[:START_CHUNK // 6]  # the cheapest survivors, against every point
+        if not first.size:
+            break
+        slack_ = _clear(cand[first], points, req)  # (F, n, M)
+        ok = slack_.min((-2, -1)) >= 0.0
+        if ok.any():  # every cheaper candidate failed: this one is the closest
+            return cand[first[int(ok.argmax())]], True
+        block = np.union1d(block, slack_.min(1).argmin(-1))  # what made each of them fail
+        live = live[first.size:]
     return q_ref, False
 
 
