@@ -1,4 +1,5 @@
-# The two set-up commands of the README: `make demo` and `make test`.
+# The two set-up commands of the README: `make demo` and `make test` (`make test-fast`: the
+# tests not marked slow).
 # Both create .venv if it is missing and install the package with its dependencies into it.
 PYTHON ?= python3
 VENV := .venv
@@ -7,7 +8,7 @@ PIP := $(PY) -m pip
 STAMP := $(VENV)/.installed
 DEMO_ARGS ?=
 
-.PHONY: install test demo lint bench clean
+.PHONY: install test test-fast demo lint bench clean
 
 $(STAMP): setup.py package.xml requirements-ros.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -23,6 +24,11 @@ install: $(STAMP)
 test: $(STAMP)
 	$(PY) -m ruff check gnn_rl_nav test launch setup.py
 	$(PY) -m pytest -q -ra test
+
+# The tests not marked slow (no fleets of processes, benchmarks or training runs).
+test-fast: $(STAMP)
+	$(PY) -m ruff check gnn_rl_nav test launch setup.py
+	$(PY) -m pytest -q -ra -m 'not slow' test
 
 demo: $(STAMP)
 	$(PY) -m gnn_rl_nav.cli demo $(DEMO_ARGS)
