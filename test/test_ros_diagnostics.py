@@ -11,6 +11,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from gnn_rl_nav.core.health import (
     assess,
+    fleet_rejects,
     HealthCounters,
     HealthSummary,
     HealthThresholds,
@@ -96,6 +97,12 @@ def test_health__window_gives_increments_between_snapshots():
     # The counting restarted (a node restart): the new totals are the increments.
     restarted = window.update(HealthCounters(stamp=2.5, ticks=5))
     assert restarted.ticks == 5 and restarted.duration_s == pytest.approx(0.5)
+
+
+def test_health__routine_fleet_filter_refusals_are_not_rejects():
+    # 'rate' (two states of one robot back to back) and 'far' are the filter at work.
+    assert fleet_rejects({'rate': 22, 'far': 3}) == 0
+    assert fleet_rejects({'rate': 22, 'jump': 2, 'stale': 1, 'future': 1}) == 4
 
 
 @pytest.mark.parametrize('field, value', [('control_rate_hz', 0.0), ('sensor_timeout_s', -1.0),

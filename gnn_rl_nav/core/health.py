@@ -22,9 +22,15 @@ Pure Python: no ROS, no torch.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 import enum
 import math
+
+#: Fleet-filter refusals (``core.fleet_filter.REFUSALS``) that are the filter working as meant on
+#: a healthy fleet, not a fault: a second state of one robot within ``1 / max_rate_hz`` (a tick
+#: on the timer and one on a scan, back to back), a robot beyond ``keep_radius``.
+ROUTINE_FLEET_REFUSALS = frozenset({'rate', 'far'})
 
 
 class Level(enum.IntEnum):
@@ -76,7 +82,7 @@ class HealthCounters:
     ticks: int = 0
     overruns: int = 0  # ticks longer than the control period
     refine_failures: int = 0  # ticks whose refinement could not keep d_safe
-    fleet_rejects: int = 0  # fleet states refused (malformed, implausible, ...)
+    fleet_rejects: int = 0  # fleet states refused as suspect (see fleet_rejects())
     bad_messages: int = 0  # messages of any topic refused
 
 
@@ -169,6 +175,11 @@ class HealthSummary:
                        else self.localization_reason or 'not localized'),
                       ('Fix age (s)', _fmt(self.fix_age_s))]
         return pairs + list(self.extra)
+
+
+def fleet_rejects(refused: Mapping[str, int]) -> int:
+    """Count the fleet-state refusals worth a warning (all but :data:`ROUTINE_FLEET_REFUSALS`)."""
+    return sum(n for reason, n in refused.items() if reason not in ROUTINE_FLEET_REFUSALS)
 
 
 def _fmt(x: float | None, digits: int = 3, none: str = 'never') -> str:
