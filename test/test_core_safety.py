@@ -83,12 +83,15 @@ def test_fleet_filter__refuses_stale_future_fast_and_jumping_claims():
     assert f.offer(claim('a', 1.0, stamp=8.5), 10.0) == 'stale'
     assert f.offer(claim('a', 1.0, stamp=10.5), 10.0) == 'future'
     assert f.offer(claim('a', 1.0, stamp=10.0), 10.0) == ''
-    assert f.offer(claim('a', 1.0, stamp=10.01), 10.01) == 'rate'
+    assert f.offer(claim('r', 1.0, stamp=10.0), 10.0) == ''
+    for i in range(1, 20):  # 20 a second are fine, in bursts too
+        assert f.offer(claim('r', 1.0, stamp=10.0 + i * 1e-3), 10.0 + i * 1e-3) == ''
+    assert f.offer(claim('r', 1.0, stamp=10.03), 10.03) == 'rate'
     assert f.offer(claim('b', 1.0, stamp=10.0), 10.0) == ''
     assert f.offer(claim('b', 1.05, stamp=10.1), 10.1) == ''  # 0.5 m/s
     assert f.offer(claim('a', 1.5, stamp=10.1), 10.1) == 'jump'  # 5 m/s
     assert f.offer(claim('a', 1.0, stamp=10.2), 10.2) == 'jump'  # dropped for timeout_s
-    assert [c.name for c in f.neighbours((0.0, 0.0), 10.2)] == ['b']
+    assert [c.name for c in f.neighbours((0.0, 0.0), 10.2)] == ['r', 'b']  # nearest first
     assert f.offer(claim('a', 1.0, stamp=11.2), 11.2) == ''
     assert f.neighbours((0.0, 0.0), 12.5) == []  # gone stale
 

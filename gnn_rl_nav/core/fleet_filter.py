@@ -6,11 +6,12 @@ policy, the APF or the refinement sees it:
 
 * :meth:`FleetFilter.offer` (cheap, called for every message as it arrives): a stamp older than
   ``timeout_s`` or more than ``future_s`` ahead of the reader's clock is refused; one name is
-  taken at most ``max_rate_hz``; a position that moved faster than ``max_speed`` since the
-  name's last accepted state is refused, and the name dropped for ``timeout_s``; states farther
-  than ``keep_radius`` from the robot are not kept; at most ``max_names`` names are kept, a nearer
-  newcomer evicting the farthest, so a flood of far or rotating names cannot crowd out the
-  real neighbours and a large fleet keeps its nearest, not its first.
+  taken at most ``max_rate_hz`` times a second; a position that moved faster than
+  ``max_speed`` since the name's last accepted state is refused, and the name dropped for
+  ``timeout_s``; states farther than ``keep_radius`` from the robot are not kept; at most
+  ``max_names`` names are kept, a nearer newcomer evicting the farthest, so a flood of far or
+  rotating names cannot crowd out the real neighbours and a large fleet keeps its nearest, not
+  its first.
 * :meth:`FleetFilter.neighbours`: the fresh states within ``comm_radius``, nearest first.
 * :func:`phantom_mask`: a claimed neighbour in the LiDAR's clear line of sight, within its
   range, with no return near where its disc should be, is a phantom; one behind a nearer
@@ -80,6 +81,7 @@ class FleetFilter:
         self._states: dict[str, tuple[float, Claim]] = {}  # name -> (accept time, claim)
         self._own: tuple[float, float] | None = None  # own world position [m]
         self._quarantine: dict[str, float] = {}  # name -> until when its claims are refused
+        self._window: dict[str, list] = {}  # name -> [start of this second [s], claims taken]
         self.refused = dict.fromkeys(REFUSALS, 0)
 
     def __len__(self) -> int:
@@ -121,7 +123,10 @@ class FleetFilter:
         old = self._states.get(claim.name)
         if old is not None:
             t_old, prev = old
-            if now - t_old < 1.0 / s.max_rate_hz:
+            window = self._window.setdefault(claim.name, [now, 0])
+            if now - window[0] >= 1.0:
+                window[:] = [now, 0]
+            if window[1] >= s.max_rate_hz:  # a burst of a few is fine, a stream is not
                 return 'rate'
             if now - t_old <= s.timeout_s:  # a fresh previous state: the claim must follow it
                 # stamps say how long it had; never more than the reader saw pass
@@ -148,6 +153,8 @@ class FleetFilter:
                     return 'full'
                 del self._states[far_name]
         self._states[claim.name] = (now, claim)
+        window = self._window.setdefault(claim.name, [now, 0])
+        window[1] += 1
         return ''
 
     def _expire(self, now: float) -> None:
@@ -155,6 +162,8 @@ class FleetFilter:
         for name in [n for n, (t, c) in self._states.items()
                      if now - t > timeout or now - c.stamp > timeout]:
             del self._states[name]
+        if len(self._window) > 2 * len(self._states) + 64:
+            self._window = {n: w for n, w in self._window.items() if n in self._states}
 
     def neighbours(self, xy, now: float) -> list[Claim]:
         """Fresh claims within ``comm_radius`` of ``xy`` (world [m]), nearest first."""
