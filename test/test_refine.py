@@ -25,6 +25,7 @@ from gnn_rl_nav.core.refine import (
 )
 from gnn_rl_nav.core.refine.geometry import required, segment_distances
 import gnn_rl_nav.core.refine.ipopt  # noqa: F401 - rf.ipopt
+import gnn_rl_nav.core.refine.sqp  # noqa: F401 - rf.sqp
 from gnn_rl_nav.core.refine.start import feasible_start
 
 BACKENDS = ('ipopt', 'dual', 'sqp')
@@ -442,3 +443,55 @@ def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():
     req = required(ring, np.zeros(90), 0.21, 5)
     start, ok = feasible_start(straight_path()[0].numpy(), ring, req, s.max_shift)
     assert not ok and np.array_equal(start, straight_path()[0].numpy())
+
+
+def test_sqp__repairs_a_row_without_a_verified_start(monkeypatch):
+    """
+    Without any feasible candidate the repair phase still finds a path keeping d_safe.
+
+    Here the only candidate is Q_ref moved 10 cm sideways, which still runs through the
+    cluster: the repair's elastic QPs must push it out. It is a local method (a path through
+    the middle of a cluster is pushed both ways), so it need not succeed everywhere; where it
+    fails the row fails safely.
+    """
+    path, pts, mask = cluster_cases(seed=7, count=12)
+    monkeypatch.setattr(rf.sqp, 'feasible_start', lambda q_ref, *args: (q_ref, False))
+    monkeypatch.setattr(rf.sqp, 'candidates', lambda q_ref: q_ref[None] + [0.0, 0.1])
+    refiner = make_refiner('sqp')
+    repaired = 0
+    for i in range(12):
+        q = path[i].numpy()
+        assert path_clearance(torch.from_numpy(q + [0.0, 0.1])[None], pts[i:i + 1]).item() \
+            < D_SAFE - TOL  # the start does not keep d_safe
+        res = refiner.refine(q, pts[i].numpy())
+        if res.status == REFINE_SOLVED:
+            repaired += 1
+            assert res.feasible and refiner.last_stats['used'] == 'repair'
+            assert path_clearance(torch.from_numpy(res.path)[None], pts[i:i + 1]).item() \
+                >= D_SAFE - TOL
+        else:
+            assert res.status == REFINE_FAILED and np.array_equal(res.path, q)
+    assert repaired >= 8, repaired
+
+
+def test_sqp__returns_its_verified_start_when_every_qp_fails(monkeypatch):
+    """A QP solver that reports failure leaves the start path: verified, never worse."""
+    path, pts, mask = cluster_cases(seed=8, count=4)
+    monkeypatch.setattr(rf.sqp.daqp, 'solve', lambda *args, **kwargs: (None, 0.0, -1, {}))
+    refiner = make_refiner('sqp')
+    res = refiner.refine_batch(path, pts, mask)
+    assert (res.status == REFINE_SOLVED).all() and res.feasible.all()
+    assert refiner.last_stats['used'] == 'start' and refiner.last_stats['qp_failures'] >= 1
+    assert (path_clearance(res.path, pts) >= D_SAFE - TOL).all()
+
+
+def test_sqp__moves_the_start_towards_the_optimum():
+    """The SQP's answer costs no more than its start, and less on these clusters."""
+    path, pts, mask = cluster_cases(seed=9, count=8)
+    refiner = make_refiner('sqp')
+    for i in range(8):
+        q, p = path[i].numpy(), pts[i].numpy()
+        start, ok = feasible_start(q, p, required(p, np.zeros(len(p)), D_SAFE, 5), 1.0)
+        res = refiner.refine(q, p)
+        assert ok and res.status == REFINE_SOLVED
+        assert ((res.path - q) ** 2).sum() < ((start - q) ** 2).sum()

@@ -24,7 +24,8 @@ from gnn_rl_nav.core.refine.common import (
 from gnn_rl_nav.core.refine.geometry import closest, min_slack, required, slack
 from gnn_rl_nav.core.refine.start import candidates, feasible_start, verified
 
-REPAIR_NEAR = 0.6  # [m] slack from Q_ref of the points that choose the repair's start
+REPAIR_NEAR = 0.6  # [m] slack from Q_ref of the points that choose the repair's starts
+REPAIR_STARTS = 2  # candidates the repair starts from, largest slack first
 
 
 @dataclass(frozen=True)
@@ -145,12 +146,12 @@ class SqpRefiner:
     1. *Start*: the verified candidate closest to Q_ref
        (:func:`~gnn_rl_nav.core.refine.start.feasible_start` with ``d_safe +
        start_inflation``), or the caller's ``x0`` where it keeps ``d_safe`` and is closer.
-       Without either, a *repair* phase starts from the candidate of largest slack (from the
-       points within :data:`REPAIR_NEAR` of Q_ref's segments): QPs that
-       move it least (``min ||dx||^2 + elastic e^2`` with the linearised constraints relaxed by
-       ``e >= 0``, so always feasible) towards the clearance, each step taken if it
-       lowers the worst violation, until the path verifies (then step 2) or ``repair_iter``
-       QPs are spent (the row fails: the robot turns in place).
+       Without either, a *repair* phase starts from the :data:`REPAIR_STARTS` candidates of
+       largest slack (from the points within :data:`REPAIR_NEAR` of Q_ref's segments): QPs that
+       move it least (``min ||dx||^2 + elastic e^2`` with the linearised constraints relaxed
+       by ``e >= 0``, so always feasible) towards the clearance, each step taken if it lowers
+       the sum of squared violations, until the path verifies (then step 2) or
+       ``repair_iter`` QPs are spent (the row fails: the robot turns in place).
     2. *Steps*: around the iterate ``x`` the ``segment_points`` points of least slack per
        segment are linearised (see :func:`_linearised`; ``r_aim = min(r + inflation, max(d(x),
        r))``, so ``x`` satisfies its own linearisation); DAQP solves ``min ||x' - Q_ref||^2``
@@ -266,18 +267,28 @@ class SqpRefiner:
         return np.asarray(step)[:nv]
 
     def _repair(self, ref: np.ndarray, pts: np.ndarray, req: np.ndarray) -> np.ndarray | None:
-        """Step 1's repair: a verified path from the candidate of largest slack, or None."""
-        p, s = self.problem, self.settings
-        n = ref.shape[0]
+        """Step 1's repair: a verified path from the candidates of largest slack, or None."""
+        p = self.problem
         cand = candidates(ref)
         cand = cand[np.abs(cand - ref).max((-2, -1)) <= p.max_shift]
-        # the start is the candidate of largest slack from the points within REPAIR_NEAR of
+        # the starts are the candidates of largest slack from the points within REPAIR_NEAR of
         # Q_ref's segments (those that block it; the repair's steps see every point)
         near = (slack(ref, pts, req) <= REPAIR_NEAR).any(0)
         worst = min_slack(slack(cand, pts[near], req[None, :, near]))
-        x = cand[int(worst.argmax())]
+        for k in np.argsort(-worst, kind='stable')[:REPAIR_STARTS]:
+            x = self._repair_from(cand[k], ref, pts, req)
+            if x is not None:
+                return x
+        return None
+
+    def _repair_from(self, x: np.ndarray, ref: np.ndarray, pts: np.ndarray,
+                     req: np.ndarray) -> np.ndarray | None:
+        p, s = self.problem, self.settings
+        n = ref.shape[0]
         sl = slack(x, pts, req)
-        viol = -float(sl.min())
+        if float(sl.min()) >= -p.feas_tol:  # (a start search with an inflated clearance)
+            return x
+        merit = float((np.minimum(sl, 0.0) ** 2).sum())  # [m^2]
         zero = np.zeros(2 * n)
         for _ in range(s.repair_iter):
             self.last_stats['iterations'] += 1
@@ -290,12 +301,13 @@ class SqpRefiner:
             for frac in (1.0, 0.5, 0.25):
                 c = x + frac * step
                 sl_c = slack(c, pts, req)
-                if -float(sl_c.min()) < viol:
-                    x, sl, viol = c, sl_c, -float(sl_c.min())
+                merit_c = float((np.minimum(sl_c, 0.0) ** 2).sum())
+                if merit_c < merit:  # less squared violation over all pairs
+                    x, sl, merit = c, sl_c, merit_c
                     break
             else:
                 return None
-            if viol <= p.feas_tol:
+            if float(sl.min()) >= -p.feas_tol:
                 return x
         return None
 
