@@ -181,15 +181,35 @@ def test_localization__an_out_of_order_fix_is_refused_and_changes_nothing():
     assert est.add_fix(PoseFix(2.9, (0.58, 0.0, 0.0))).applied  # newer ones still apply
 
 
-def test_localization__a_fix_ahead_of_the_odometry_or_not_finite_is_refused():
-    est = PoseEstimator(LocalizationSettings(pose_source='localization', max_fix_ahead_s=0.1))
+def test_localization__a_fix_far_ahead_of_the_odometry_or_not_finite_is_refused():
+    est = PoseEstimator(LocalizationSettings(pose_source='localization', max_fix_ahead_s=0.1,
+                                             max_fix_wait_s=0.4))
     assert est.add_fix(PoseFix(0.0, (0.0, 0.0, 0.0))).outcome is FixOutcome.NO_ODOMETRY
     _straight(est, 1.0)
-    assert est.add_fix(PoseFix(1.5, (0.0, 0.0, 0.0))).outcome is FixOutcome.AHEAD
+    far = est.add_fix(PoseFix(1.5, (0.0, 0.0, 0.0)))
+    assert far.outcome is FixOutcome.AHEAD and 'max_fix_wait_s 0.4' in far.reason
     assert est.add_fix(PoseFix(0.5, (math.nan, 0.0, 0.0))).outcome is FixOutcome.INVALID
     assert est.add_fix(PoseFix(0.5, (0.0, 0.0, 0.0), (-1.0, 0.0))).outcome is FixOutcome.INVALID
     assert est.pose() is None and est.rejected == 4
     assert est.add_fix(PoseFix(1.05, (0.2, 0.0, 0.0))).applied  # within max_fix_ahead_s
+
+
+def test_localization__a_fix_ahead_of_late_odometry_is_held_and_placed_when_it_arrives():
+    est = PoseEstimator(LocalizationSettings(pose_source='localization', max_fix_wait_s=1.0))
+    _straight(est, 1.0)  # the odometry of 1.0 - 1.6 s comes late
+    held = est.add_fix(PoseFix(1.5, (5.3, 1.0, 0.0)))  # odom x is 0.3 at 1.5 s
+    assert held.outcome is FixOutcome.HELD and not held.applied and est.pose() is None
+    _straight(est, 1.48, t0=1.04, x0=0.208)
+    assert est.pose() is None  # not there yet
+    _straight(est, 1.6, t0=1.52, x0=0.304)
+    assert est.fixes == 1 and est.rejected == 0
+    assert est.pose() == pytest.approx((5.32, 1.0, 0.0), abs=1e-9)
+    # A newer held fix replaces an older one; only the newer is applied.
+    est.add_fix(PoseFix(1.9, (0.0, 0.0, 0.0)))
+    est.add_fix(PoseFix(2.0, (5.4, 1.1, 0.0)))
+    _straight(est, 2.0, t0=1.64, x0=0.328)
+    assert est.fixes == 2 and est.rejected == 1
+    assert est.pose() == pytest.approx((5.4, 1.1, 0.0), abs=1e-9)
 
 
 def test_localization__an_odometry_reset_keeps_the_world_pose_and_refuses_older_fixes():

@@ -85,7 +85,11 @@ class LocalizationSettings:
     :param max_dead_reckoning_m: longest distance dead-reckoned since the last fix before the
         localization is stale [m], > 0.
     :param max_fix_ahead_s: a fix stamped up to this much after the newest odometry is placed
-        at the newest odometry [s], >= 0; a fix further ahead is refused.
+        at the newest odometry [s], >= 0.
+    :param max_fix_wait_s: a fix further ahead of the odometry than ``max_fix_ahead_s`` (the
+        odometry came late, as on a loaded machine) is held until the odometry reaches its
+        stamp, if it is at most this far ahead [s], >= 0; further ahead it is refused (a clock
+        apart). One fix is held at a time: a newer one replaces it.
     :param odom_jump_m: a jump between two odometry readings larger than this is an odometry
         reset [m]; 0 disables the jump check (a stamp going backwards is always a reset).
     :param odom_noise_xy: standard deviation of the odometry's position error per metre driven
@@ -101,6 +105,7 @@ class LocalizationSettings:
     fix_timeout_s: float = 5.0  # [s] of motion
     max_dead_reckoning_m: float = 2.0  # [m]
     max_fix_ahead_s: float = 0.1  # [s]
+    max_fix_wait_s: float = 2.0  # [s]
     odom_jump_m: float = 0.5  # [m]
     odom_noise_xy: float = 0.05  # [m/m]
     odom_noise_yaw: float = 0.05  # [rad/rad], [rad/m]
@@ -113,6 +118,7 @@ class LocalizationSettings:
         for name, unit, positive in (('history_s', 's', True), ('fix_timeout_s', 's', True),
                                      ('max_dead_reckoning_m', 'm', True),
                                      ('max_fix_ahead_s', 's', False),
+                                     ('max_fix_wait_s', 's', False),
                                      ('odom_jump_m', 'm', False), ('odom_noise_xy', 'm/m', False),
                                      ('odom_noise_yaw', 'rad/rad', False)):
             value = getattr(self, name)
@@ -140,7 +146,8 @@ class FixOutcome(enum.Enum):
     NO_ODOMETRY = 'no_odometry'  # nothing to place it on yet
     OUT_OF_ORDER = 'out_of_order'  # older than a fix already applied
     TOO_OLD = 'too_old'  # older than the odometry history
-    AHEAD = 'ahead'  # newer than the newest odometry by more than max_fix_ahead_s
+    HELD = 'held'  # ahead of the odometry: applied when the odometry reaches its stamp
+    AHEAD = 'ahead'  # newer than the newest odometry by more than max_fix_wait_s
 
 
 class FixResult(NamedTuple):
@@ -197,6 +204,7 @@ class PoseEstimator:
         self._fix_dist = 0.0  # [m] cumulative distance at the last fix
         self._fix_turn = 0.0  # [rad] cumulative turn at the last fix
         self._moving_since: float | None = None  # [s] first motion after the last fix
+        self._held: PoseFix | None = None  # a fix waiting for the odometry to reach its stamp
         self.fixes = 0
         self.rejected = 0
         self.odom_resets = 0
@@ -246,6 +254,9 @@ class PoseEstimator:
                 and (entry.dist - self._fix_dist > MOTION_TOLERANCE_M
                      or entry.turn - self._fix_turn > MOTION_TOLERANCE_RAD):
             self._moving_since = stamp
+        if self._held is not None and stamp >= self._held.stamp:
+            held, self._held = self._held, None
+            self.add_fix(held)
         return True
 
     def _push(self, entry: _Odom) -> None:
@@ -260,6 +271,9 @@ class PoseEstimator:
 
     def _reset(self, stamp: float, pose: Pose2D, reason: str) -> None:
         world = self.pose()
+        if self._held is not None:  # stamped on the odometry's old timeline
+            self._held = None
+            self.rejected += 1
         last = self._history[-1]
         dead, turned = last.dist - self._fix_dist, last.turn - self._fix_turn
         self._history.clear()
@@ -297,8 +311,9 @@ class PoseEstimator:
         Apply a localization fix at its stamp (see the module docstring); never raises.
 
         A fix older than the last applied one (out of order), older than the odometry history,
-        ahead of the odometry, or with non-finite values is refused with a reason and changes
-        nothing.
+        far ahead of the odometry, or with non-finite values is refused with a reason and
+        changes nothing; one a little ahead is held (:attr:`FixOutcome.HELD`) and applied by the
+        :meth:`add_odometry` that reaches its stamp.
         """
         try:
             pose = _checked_pose(fix.pose, 'fix pose')
@@ -323,9 +338,16 @@ class PoseEstimator:
                                     f'fix is {newest - fix.stamp:.3f} s old, the odometry history '
                                     f'covers {newest - oldest:.3f} s (history_s '
                                     f'{self.settings.history_s:g})')
+            ahead = fix.stamp - newest
+            if ahead <= self.settings.max_fix_wait_s:
+                if self._held is not None:
+                    self.rejected += 1  # replaced by a newer one before it could be placed
+                self._held = fix
+                return FixResult(FixOutcome.HELD, f'fix is {ahead:.3f} s ahead of the newest '
+                                 'odometry: held until the odometry reaches its stamp')
             return self._refuse(FixOutcome.AHEAD,
-                                f'fix is {fix.stamp - newest:.3f} s ahead of the newest odometry '
-                                f'(max_fix_ahead_s {self.settings.max_fix_ahead_s:g})')
+                                f'fix is {ahead:.3f} s ahead of the newest odometry '
+                                f'(max_fix_wait_s {self.settings.max_fix_wait_s:g})')
         return self._apply(pose, variances, odom)
 
     def set_pose(self, pose: Pose2D, stamp: float | None = None) -> FixResult:

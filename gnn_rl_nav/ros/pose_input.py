@@ -179,11 +179,16 @@ class PoseInput:
         sec = stamp_to_sec(stamp) if (stamp.sec or stamp.nanosec) else self._now()
         try:
             with self._lock:
+                first = self.estimator.fixes == 0
                 kept = self.estimator.add_odometry(sec, odom_pose)
+                localized = first and self.estimator.fixes > 0  # a held fix was placed
+                pose = self.estimator.pose()
         except ValueError as exc:  # the node checks odometry first: this is a backstop
             self._node.get_logger().warning(f'odometry not usable for the pose: {exc}',
                                             throttle_duration_sec=LOG_THROTTLE_S)
             return
+        if localized:
+            self._log_localized(pose)
         if not kept:
             self._node.get_logger().warning(
                 f'odometry reset ({self.estimator.last_reset_reason}): world pose kept, '
@@ -215,12 +220,17 @@ class PoseInput:
             pose = self.estimator.pose()
         log = self._node.get_logger()
         if result.applied and first:
-            x, y, yaw = pose
-            log.info(f'localized by {self.topic}: ({x:.2f}, {y:.2f}, {yaw:.2f})')
+            self._log_localized(pose)
+        elif result.outcome is FixOutcome.HELD:
+            log.debug(f'{self.topic} fix {result.reason}')
         elif not result.applied:
             level = log.info if result.outcome is FixOutcome.NO_ODOMETRY else log.warning
             level(f'{self.topic} fix refused: {result.reason}',
                   throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _log_localized(self, pose) -> None:
+        x, y, yaw = pose
+        self._node.get_logger().info(f'localized by {self.topic}: ({x:.2f}, {y:.2f}, {yaw:.2f})')
 
     def _on_initialpose(self, msg: PoseWithCovarianceStamped) -> None:
         fix = self._read(msg, INITIALPOSE_TOPIC)
