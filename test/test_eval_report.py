@@ -53,6 +53,7 @@ def test_reproduce__unknown_table_is_a_usage_error(tmp_path):
         report_main(['--tables', '7', '--out', str(tmp_path / 'r.md')])
 
 
+@pytest.mark.slow  # the longest unmarked test: minutes of decisions on a busy machine
 def test_bench_latency__rows_for_every_variant_and_neighbour_count(tmp_path):
     out = tmp_path / 'latency.json'
     assert cli.main(['bench', 'latency', '--samples', '3', '--configs', '2', '--json',
