@@ -184,6 +184,8 @@ class SimEngine:
     """The simulated fleet (see the module docstring)."""
 
     def __init__(self, node: Node, s: SimSettings):
+        # The world file first: a wrong name fails before the simulator (torch) is imported.
+        self.world_spec = load_world(s.world, s.robots, s.seed)
         import torch
 
         from gnn_rl_nav.sim.world import BatchedWorld, LidarSpec
@@ -194,7 +196,6 @@ class SimEngine:
         self.s = s
         self.finished = False
         self.exit_code = 0
-        self.world_spec = load_world(s.world, s.robots, s.seed)
         spec = self.world_spec
         self.robot_spec = BURGER
         lidar = LidarSpec(beams=s.scan_beams, range_min=LDS01_RANGE[0], range_max=LDS01_RANGE[1],
