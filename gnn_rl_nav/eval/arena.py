@@ -49,6 +49,7 @@ from gnn_rl_nav.eval.harness import (
     EpisodeTrace,
     file_sha256,
     REFINE_SOLVERS,
+    repo_relative,
     resolve_policy,
     run_eval,
     save_json,
@@ -106,17 +107,30 @@ class Row:
 
 def plan_rows(scenarios: list[str] | None, profiles: list[str], methods: list[str],
               robots: dict[str, tuple[int, ...]] | None = None) -> list[Row]:
-    """List the grid's rows, ``tb3`` first (the headline profile), then in :data:`GRID` order."""
+    """
+    List the grid's rows in the order they are run.
+
+    ``tb3`` first (the headline profile); within a profile the slow Lagrangian variant comes
+    after every other method, so a grid cut short still has the comparisons of the summary.
+    """
     rows = []
     order = sorted(profiles, key=lambda p: (p != 'tb3', p))
     grid = dict(GRID)
     names = scenarios or [name for name, _ in GRID]
     for profile in order:
-        for name in names:
-            counts = (robots or {}).get(name, grid.get(name, ()))
-            for n in counts:
-                rows += [Row(name, n, profile, m) for m in methods]
+        for late in (False, True):
+            for name in names:
+                counts = (robots or {}).get(name, grid.get(name, ()))
+                for n in counts:
+                    rows += [Row(name, n, profile, m) for m in methods
+                             if (m == 'gnn-rl-apf-lagrangian') == late]
     return rows
+
+
+def _display_order(rows: list[Row]) -> list[Row]:
+    """Rows of one scenario as tabulated: by robots, tb3 first, methods in METHODS order."""
+    return sorted(rows, key=lambda r: (r.robots, r.profile != 'tb3', r.profile,
+                                       METHODS.index(r.method)))
 
 
 def _trace_file(rows_dir: Path, row: Row) -> Path:
@@ -172,7 +186,7 @@ def compute_row(row: Row, args) -> tuple[Row, float]:
     import torch
 
     torch.set_num_threads(1)
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     try:
         want = _wanted(row, args)
         result = run_eval(row.scenario, row.robots, row.method, args.episodes, args.seed,
@@ -186,8 +200,8 @@ def compute_row(row: Row, args) -> tuple[Row, float]:
     if traces:
         save_trace(traces[0], _trace_file(args.rows_dir, row))
     result['arena_max_steps'] = want['arena_max_steps']
-    result['policy'] = (os.path.relpath(result['policy'], args.rows_dir.parent)
-                        if result.get('policy') else None)
+    result['policy'] = repo_relative(result.get('policy'))
+    result['row_cpu_s'] = time.process_time() - cpu0  # [s] this row's CPU time
     save_json(result, args.rows_dir / f'{row.key}.json')
     row.result = result
     return row, time.perf_counter() - t0
@@ -245,6 +259,8 @@ def summary_table(rows: list[Row], profile: str = 'tb3') -> str:
     lines = ['| Scenario | Robots | Ours: best variant, success % (collision %) | ORCA % (coll.) '
              '| APF % (coll.) |', '|---|---|---|---|---|']
     keys = list(dict.fromkeys((r.scenario, r.robots) for r in rows if r.profile == profile))
+    grid = [name for name, _ in GRID]
+    keys.sort(key=lambda k: (grid.index(k[0]) if k[0] in grid else len(grid), k[1]))
     for scenario, n in keys:
         here = {r.method: r.result for r in rows
                 if (r.scenario, r.robots, r.profile) == (scenario, n, profile) and r.result}
@@ -350,10 +366,12 @@ def write_markdown(rows: list[Row], figures: dict[str, Path], args, command: str
         summary_table(rows, 'ideal'),
         '',
     ]
-    for scenario in dict.fromkeys(r.scenario for r in rows):
+    for scenario in sorted(dict.fromkeys(r.scenario for r in rows),
+                           key=lambda s: [n for n, _ in GRID].index(s)):
         lines += [f'## {scenario}', '', f'{SCENARIO_NOTES.get(scenario, "")} '
                   f'(`config/scenarios/{scenario}.yaml`).', '']
-        lines += [scenario_table([r for r in rows if r.scenario == scenario]), '']
+        lines += [scenario_table(_display_order([r for r in rows if r.scenario == scenario])),
+                  '']
         if scenario in figures:
             rel = os.path.relpath(figures[scenario], out.parent)
             lines += [f'![{scenario}]({rel})', '']

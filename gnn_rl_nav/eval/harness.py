@@ -150,6 +150,19 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+def repo_relative(path: str | Path | None) -> str | None:
+    """Return a path inside the source tree as a relative POSIX path (for committed reports)."""
+    if path is None:
+        return None
+    from gnn_rl_nav.resources import SOURCE_ROOT
+
+    full = Path(path).resolve()
+    try:
+        return full.relative_to(SOURCE_ROOT.resolve()).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
     """
     Find the policy file a method will use (None for the baselines).

@@ -35,11 +35,13 @@ from gnn_rl_nav.eval.harness import (
     EpisodeTrace,
     file_sha256,
     REFINE_SOLVERS,
+    repo_relative,
     resolve_policy,
     run_eval,
     save_json,
     UsageError,
 )
+from gnn_rl_nav.sim.realism import load_realism
 
 PIPELINE = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
 ALL = (*PIPELINE, 'orca', 'apf')
@@ -255,7 +257,8 @@ def _policy_lines(rows: list[Row]) -> list[str]:
     for row in rows:
         r = row.result
         if r and r.get('policy'):
-            seen[r['policy']] = (r.get('policy_sha256', '')[:12], r.get('policy_meta') or {})
+            seen[repo_relative(r['policy'])] = (r.get('policy_sha256', '')[:12],
+                                                r.get('policy_meta') or {})
     if not seen:
         return ['- Policies: none used (no pipeline row ran).']
     out = ['- Policies:']
@@ -283,6 +286,10 @@ def write_markdown(path: Path, rows: list[Row], figures: dict[str, Path], args, 
         f'- Episodes per row: {args.episodes}; scenario seed {args.seed} for every row (the same '
         'seed gives the same episodes for every method; rows differ only in the controller).',
         f'- GNN-RL-APF-Lagrangian refinement solver: `{solver}`.',
+        "- Realism: `ideal`, the paper's synchronous world (10 Hz scans and decisions in "
+        'lock-step, true neighbour states); the deployment-faithful `tb3` rows are in '
+        '`arena.md`. Every episode has its own layout (circle: random rotation, radius and '
+        'spacing jitter; sparse/dense: start and goal jitter; `distinct_episodes` in each JSON).',
         *_policy_lines(rows),
         '- Protocols: `config/scenarios/{circle,random,sparse,dense}.yaml` (map sizes, obstacle '
         'counts and step limits; where they differ from the paper or fill in what it leaves '
@@ -404,7 +411,8 @@ def run_row(row: Row, args, cache: Path) -> None:
     want = {'episodes': args.episodes, 'seed': args.seed,
             'policy_sha256': file_sha256(policy_file) if policy_file else None,
             'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian'
-            else None, 'quick': bool(args.quick)}
+            else None, 'quick': bool(args.quick),
+            'realism': {'profile': 'ideal', **load_realism('ideal').as_dict()}}
     json_path = args.results_dir / f'{row.key}.json'
     figure = (row.scenario, row.robots, row.method) in FIGURE_ROWS and not args.no_figures
     trace_file = _trace_path(cache, row.key)
@@ -426,6 +434,7 @@ def run_row(row: Row, args, cache: Path) -> None:
     if traces:
         save_trace(traces[0], trace_file)
     result['quick'] = bool(args.quick)
+    result['policy'] = repo_relative(result.get('policy'))
     save_json(result, json_path)
     row.result = result
 
