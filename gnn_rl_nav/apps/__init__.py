@@ -9,6 +9,12 @@ command line (:mod:`gnn_rl_nav.cli`) and the tests do.
 * :mod:`~gnn_rl_nav.apps.fleet`: :func:`~gnn_rl_nav.apps.fleet.run_fleet`, the fake world plus
   one navigator process per robot, shared by ``demo``, ``record`` and ``bench fleet``;
 * :mod:`~gnn_rl_nav.apps.trajectories`: a fleet run's trajectories drawn from its bag or history;
-* :mod:`~gnn_rl_nav.apps.demo`, :mod:`~gnn_rl_nav.apps.record`,
-  :mod:`~gnn_rl_nav.apps.bench_latency`, :mod:`~gnn_rl_nav.apps.bench_fleet`: the programs.
+* the programs: :mod:`~gnn_rl_nav.apps.demo` (``gnn-rl-nav demo``),
+  :mod:`~gnn_rl_nav.apps.record` (``record``), :mod:`~gnn_rl_nav.apps.export` (``export``),
+  :mod:`~gnn_rl_nav.apps.bench_latency`, :mod:`~gnn_rl_nav.apps.bench_fleet`,
+  :mod:`~gnn_rl_nav.apps.footprint`, :mod:`~gnn_rl_nav.apps.soak` (``bench ros-latency | fleet
+  | footprint | soak``).
+
+The ROS-free benchmarks (``bench latency | sim``, ``eval/bench_refine.py``) live beside what they
+measure, in ``eval/`` and ``sim/``, importable without rclpy.
 """
