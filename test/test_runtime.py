@@ -225,3 +225,14 @@ def test_navigator_node__does_not_load_torch_or_casadi_where_they_are_installed(
                           timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ['[]'], done.stdout
+
+
+def test_bench_latency__times_the_torch_and_the_onnx_pipeline():
+    from gnn_rl_nav.eval.bench import latency
+
+    out = latency(samples=2, configs=1, neighbours=(3,), solvers=('sqp',), progress=False,
+                  refine_rows=False)
+    got = {(r['method'], r['inference']) for r in out['rows']}
+    assert got == {(m, b) for m in ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
+                   for b in ('torch', 'onnx')}
+    assert all(r['p50_ms'] > 0 for r in out['rows'])

@@ -153,8 +153,10 @@ def _needs_refinement(navigator, obs) -> bool:
 
 
 def latency(samples: int = 200, configs: int = 20, seed: int = 0,
-            neighbours: tuple[int, ...] = NEIGHBOURS, solvers: tuple[str, ...] = ('ipopt', 'dual'),
-            progress: bool = True) -> dict:
+            neighbours: tuple[int, ...] = NEIGHBOURS,
+            solvers: tuple[str, ...] = ('sqp', 'ipopt', 'dual'),
+            inference: tuple[str, ...] = ('torch', 'onnx'), progress: bool = True,
+            refine_rows: bool = True) -> dict:
     """
     Time observation -> command for one robot (see the module docstring).
 
@@ -163,6 +165,10 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
     :param seed: seed of the worlds (and of a fresh policy).
     :param neighbours: other-robot counts.
     :param solvers: refinement solvers for ``gnn-rl-apf-lagrangian``.
+    :param inference: ``torch`` (``Navigator`` on the ``.pt``) and/or ``onnx`` (the robot's
+        torch-free :class:`~gnn_rl_nav.core.runtime.OnnxNavigator` on the shipped ``.onnx``,
+        numpy observation); each row says which.
+    :param refine_rows: also run ``gnn_rl_nav.eval.bench_refine`` (when it exists).
     :return: ``{'rows': [...], 'policies': {...}, 'notes': [...], 'refine_rows': [...]}``.
     """
     from gnn_rl_nav.core.navigator import (
@@ -199,40 +205,52 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
                 settings = NavigatorSettings(method=method, refine_solver=solver or 'ipopt')
                 nav = Navigator(net, settings)
                 spec = net.config.obs
+                backends = {'torch': (build_observation, nav.act, lambda x: x)}
+                if 'onnx' in inference and source.endswith('.pt'):
+                    from gnn_rl_nav.core import runtime
+                    from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
+
+                    onav = runtime.OnnxNavigator(OnnxPolicy.load(onnx_beside(source)), settings)
+                    backends['onnx'] = (runtime.build_observation, onav.act,
+                                        lambda x: {k: v.numpy() for k, v in x.items()})
+                backends = {b: f for b, f in backends.items() if b in inference}
                 for k in neighbours:
                     obs_list = [build_observation(**x, spec=spec) for x in inputs[k]]
                     need = [_needs_refinement(nav, o) for o in obs_list] \
                         if method != 'gnn-rl' else [False] * configs
                     held = [int(o.nbr_mask.sum()) for o in obs_list]
-                    times, failed = [], 0
-                    for j in range(samples + 5):
-                        x = inputs[k][j % configs]
-                        t0 = time.perf_counter()
-                        obs = build_observation(**x, spec=spec)
-                        decision = nav.act(obs)
-                        elapsed = (time.perf_counter() - t0) * 1e3
-                        if j >= 5:
-                            times.append(elapsed)
-                            failed += int(decision.status[0] == REFINE_FAILED_STOP)
-                    t = np.asarray(times)
-                    used = [need[j % configs] for j in range(5, samples + 5)]
-                    row = {
-                        'method': method,
-                        'refine_solver': solver,
-                        'neighbours': k,
-                        'neighbours_in_observation': float(np.mean(held)),
-                        'p50_ms': float(np.percentile(t, 50)),
-                        'p99_ms': float(np.percentile(t, 99)),
-                        'mean_ms': float(t.mean()),
-                        'samples': len(times),
-                        'refine_needed_share': (float(np.mean(used))
-                                                if method != 'gnn-rl' else None),
-                        'refine_failed_share': (failed / len(times)
-                                                if method == 'gnn-rl-apf-lagrangian' else None),
-                    }
-                    rows.append(row)
-                    if progress:
-                        print(format_latency_row(row), flush=True)
+                    for backend, (build, act, convert) in backends.items():
+                        xs = [convert(x) for x in inputs[k]]
+                        times, failed = [], 0
+                        for j in range(samples + 5):
+                            x = xs[j % configs]
+                            t0 = time.perf_counter()
+                            decision = act(build(**x, spec=spec))
+                            elapsed = (time.perf_counter() - t0) * 1e3
+                            if j >= 5:
+                                times.append(elapsed)
+                                failed += int(decision.status[0] == REFINE_FAILED_STOP)
+                        t = np.asarray(times)
+                        used = [need[j % configs] for j in range(5, samples + 5)]
+                        row = {
+                            'method': method,
+                            'refine_solver': solver,
+                            'inference': backend,
+                            'neighbours': k,
+                            'neighbours_in_observation': float(np.mean(held)),
+                            'p50_ms': float(np.percentile(t, 50)),
+                            'p99_ms': float(np.percentile(t, 99)),
+                            'mean_ms': float(t.mean()),
+                            'samples': len(times),
+                            'refine_needed_share': (float(np.mean(used))
+                                                    if method != 'gnn-rl' else None),
+                            'refine_failed_share': (failed / len(times)
+                                                    if method == 'gnn-rl-apf-lagrangian'
+                                                    else None),
+                        }
+                        rows.append(row)
+                        if progress:
+                            print(format_latency_row(row), flush=True)
     finally:
         torch.set_num_threads(threads)
     from gnn_rl_nav.core.observation import ObservationSpec
@@ -248,7 +266,7 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
                  'for gnn-rl and gnn-rl-apf it is what the refinement would have had to fix')
     out = {'kind': 'latency', 'threads': 1, 'configs': configs, 'seed': seed, 'rows': rows,
            'policies': policies, 'notes': notes, 'refine_rows': []}
-    if importlib.util.find_spec('gnn_rl_nav.eval.bench_refine') is not None:
+    if refine_rows and importlib.util.find_spec('gnn_rl_nav.eval.bench_refine') is not None:
         from gnn_rl_nav.eval import bench_refine
 
         out['refine_rows'] = list(bench_refine.run())
@@ -258,9 +276,10 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
 def format_latency_row(row: dict) -> str:
     """One latency row as a line of the printed table."""
     method = row['method'] + (f' ({row["refine_solver"]})' if row.get('refine_solver') else '')
+    method += f' [{row.get("inference", "torch")}]'
     need = row.get('refine_needed_share')
     fail = row.get('refine_failed_share')
-    return (f'{method:32s} {row["neighbours"]:3d} nbrs ({row["neighbours_in_observation"]:.0f} '
+    return (f'{method:40s} {row["neighbours"]:3d} nbrs ({row["neighbours_in_observation"]:.0f} '
             f'in obs): p50 {row["p50_ms"]:7.3f} ms  p99 {row["p99_ms"]:7.3f} ms  '
             f'n={row["samples"]}'
             + (f'  refine needed {100 * need:.0f} %' if need is not None else '')
