@@ -360,7 +360,7 @@ def test_navigator__a_flood_of_rotating_names_does_not_hide_a_real_neighbour(
         ticks = status.messages(t0)
         used = sum('real' in m['fleet'] for m in ticks)
         print(f'real neighbour used in {used} of {len(ticks)} ticks; '
-              f'refused {status.last()["fleet_refused"]}')
+              f'refused {status.last().get("fleet_refused")}')
         assert len(ticks) >= 20 and used >= 0.95 * len(ticks)
         assert flood.poll() is None, 'the flood ended before the measurement did'
     finally:
