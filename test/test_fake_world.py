@@ -62,7 +62,10 @@ def test_world_files__every_shipped_world_loads_and_scenario_worlds_take_overrid
         assert spec.robots == len(spec.starts) == len(spec.goals) >= 1, name
     circle = load_world('circle4')
     assert circle.names == ('tb3_0', 'tb3_1', 'tb3_2', 'tb3_3')
-    assert math.dist(circle.starts[0][:2], circle.goals[0]) == pytest.approx(9.0, abs=1e-4)
+    for (sx, sy, _), (gx, gy) in zip(circle.starts, circle.goals, strict=True):
+        # each goal the antipode of its start through the map's centre, across the circle
+        assert (sx + gx, sy + gy) == pytest.approx(circle.map_size, abs=1e-4)
+        assert 8.0 < math.dist((sx, sy), (gx, gy)) < 10.0
     assert load_world('circle4', robots=6).robots == 6
     single = load_world('single')
     assert single.circles == ((4.0, 4.0, 0.3),)
