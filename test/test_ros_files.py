@@ -122,3 +122,20 @@ def test_fleet_launch__one_namespaced_navigator_per_robot_with_its_initial_pose(
         assert overrides == {'initial_pose': pose, 'robot_name': name}
     with pytest.raises(ValueError, match='name:x,y,yaw'):
         launch.parse_robots('tb3_0:1.0,2.0')
+
+
+def test_start_up_checks__name_the_closest_parameter_and_match_params_file_keys(tmp_path):
+    from gnn_rl_nav.ros.params import check_command_line, unknown_parameter_error
+
+    assert unknown_parameter_error({'d_saef': 0.3}, nn.PARAMETER_NAMES) == \
+        "unknown parameter 'd_saef'; did you mean 'd_safe'?"
+    assert unknown_parameter_error({'d_safe': 0.3, 'use_sim_time': True},
+                                   nn.PARAMETER_NAMES) == ''
+    good = tmp_path / 'good.yaml'
+    for key in ('/**', '/tb3_0/navigator', '/*/navigator', '/**/navigator'):
+        good.write_text(f'{key}:\n  ros__parameters:\n    d_safe: 0.3\n')
+        assert check_command_line(['--ros-args', '-r', '__ns:=/tb3_0', '--params-file',
+                                   str(good)], 'navigator') == '', key
+    good.write_text('/tb3_1/navigator:\n  ros__parameters:\n    d_safe: 0.3\n')
+    assert 'no entry for this node (/tb3_0/navigator)' in check_command_line(
+        ['--ros-args', '-r', '__ns:=/tb3_0', '--params-file', str(good)], 'navigator')
