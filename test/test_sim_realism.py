@@ -239,3 +239,14 @@ def test_realism__auto_reset_starts_fresh_episodes_with_fresh_state():
     assert resets >= 4  # 5 control steps = 10 physics steps an episode
     assert (env.world.steps <= 10).all()
     assert torch.allclose(env.belief_pose()[..., :2], env.world.pos, atol=0.05)
+
+
+def test_odometry__a_robot_arrives_where_it_believes_its_goal_is():
+    realism = load_realism('ideal', physics_hz=20, odom_trans_noise=0.05)
+    env = env_of(two_robots(1), realism)
+    env.belief_pos = env.belief_pos + torch.tensor([0.19, 0.0])  # 0.19 m ahead of the truth
+    env.world.goal = env.world.goal.clone()
+    env.world.goal[0, 0] = torch.tensor([2.4, 5.0])  # 0.4 m ahead; believed 0.21 m
+    drive(env, 2, cmd=(0.22, 0.0), only=0)
+    assert int(env.world.status[0, 0]) == 1  # REACHED: believed < 0.2 m, truth ~0.35 m away
+    assert float(env.world.goal_distance()[0, 0]) > 0.3

@@ -407,6 +407,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--figures-dir', type=Path, default=None,
                    help='figures (default: figures next to --out)')
     p.add_argument('--fresh', action='store_true', help='recompute every row')
+    p.add_argument('--report-only', action='store_true',
+                   help='run nothing: write docs/arena.md from the rows already cached')
     p.add_argument('--no-progress', action='store_true')
     return p
 
@@ -464,6 +466,8 @@ def main(argv: list[str] | None = None) -> int:
             row.result, row.cached = cached, True
         else:
             todo.append(row)
+    if args.report_only:
+        todo = []
     print(f'arena: {len(rows)} rows, {len(rows) - len(todo)} reused, {len(todo)} to run '
           f'(seed {args.seed}, {args.episodes} episodes, {args.jobs} jobs)', flush=True)
     bar = tqdm(total=len(rows), initial=len(rows) - len(todo), unit='row', file=sys.stderr,

@@ -16,7 +16,8 @@ robot, with no per-robot Python loop:
   command, so a controller simply decides for the rows it is given;
 * a robot's frame stack advances only when its own scan arrives (``scan_hz``, own phase); the
   scan is cast from the true pose (only for the robots that scan, see :func:`cast_subset`);
-* the pose a robot believes (odometry with drift) gives its goal and neighbours in its frame;
+* the pose a robot believes (odometry with drift) gives its goal and neighbours in its frame,
+  and it arrives when it believes it is within the goal tolerance (collisions: the truth);
 * neighbours are what the others last published (belief pose and velocity, at each publisher's
   control tick), delivered ``neighbour_delay_s`` later unless lost, forgotten after
   ``neighbour_timeout_s``;
@@ -38,7 +39,7 @@ from gnn_rl_nav.core.geometry import wrap_angle
 from gnn_rl_nav.core.observation import build_observation, ObservationBatch, ObservationSpec
 from gnn_rl_nav.sim.lidar import cast_rays, others_index
 from gnn_rl_nav.sim.realism import RealismSettings
-from gnn_rl_nav.sim.world import ACTIVE, BatchedWorld, LidarSpec, RobotSpec, Scenario
+from gnn_rl_nav.sim.world import ACTIVE, BatchedWorld, LidarSpec, REACHED, RobotSpec, Scenario
 
 ScenarioMaker = Callable[[int, int], Scenario]  # (worlds, seed) -> Scenario
 
@@ -330,6 +331,25 @@ class FleetEnv:
         self.belief_pos = self.belief_pos + step
         self.belief_yaw = wrap_angle(self.belief_yaw + dth_n)
 
+    def _arrive_on_belief(self, info: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """
+        Mark as arrived the robots that believe they are within the goal tolerance.
+
+        That is what a real robot reports (and where its navigator stops); judged on the truth
+        alone, a robot whose odometry drifted a centimetre would stop 0.201 m from its goal and
+        time out. Collisions stay judged on the truth (:meth:`BatchedWorld.step`).
+        """
+        w = self.world
+        b, n = w.status.shape
+        believed = torch.linalg.vector_norm(w.goal - self.belief_pos, dim=-1)
+        arrive = (w.status == ACTIVE) & (believed < w.goal_tolerance)
+        if not bool(arrive.any()):
+            return info
+        w.status = w.status.masked_fill(arrive, REACHED)
+        w.steps_to_finish = torch.where(arrive, w.steps[:, None].expand(b, n), w.steps_to_finish)
+        w.vel = w.vel * ~arrive[..., None]
+        return {**info, 'newly_reached': info['newly_reached'] | arrive}
+
     def _step_realism(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
         r, w, s = self.realism, self.world, self.spec
         b, n = w.batch, w.num_robots
@@ -342,6 +362,8 @@ class FleetEnv:
         pos0, yaw0 = w.pos, w.yaw
         info = w.step(self.cmd_hold)
         self._odometry(pos0, yaw0)
+        if r.odometry_noise:
+            info = self._arrive_on_belief(info)
         flat = {k: v.reshape(b * n) for k, v in info.items()}
         flat['done'] = flat['was_active'] & (w.status != ACTIVE).reshape(b * n)
         world_done = w.done()

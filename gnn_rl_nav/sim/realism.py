@@ -24,7 +24,8 @@ missing keys are refused). The knobs:
   Robotics, Sec. 5.4): each physics step the believed distance gets noise of standard
   deviation ``odom_trans_noise * sqrt(ds)`` and the believed turn
   ``sqrt(odom_rot_noise^2 |dtheta| + odom_rot_per_m_noise^2 ds)``; the robot uses (and shares)
-  its belief, the scan is cast from the truth, collisions and arrival are judged on the truth;
+  its belief, the scan is cast from the truth, collisions are judged on the truth and arrival on
+  the belief (where a real robot's navigator stops and reports arrival);
 * ``lidar_noise_std`` / ``lidar_dropout``: Gaussian range noise and beam dropout
   (:class:`~gnn_rl_nav.sim.world.LidarSpec`);
 * ``command_latency_s``: a command reaches the wheels this long after the decision.
