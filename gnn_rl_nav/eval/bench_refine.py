@@ -1,5 +1,5 @@
 """
-Latency of the path refinement (``core/refine.py``) on cases where it is active.
+Latency, success and cost of the refinement backends (``core/refine/``) where it is active.
 
 A case: the robot at the origin among random discs (radius 0.05-0.4 m) and, half of the time, a
 long wall 0.3-1.0 m to one side; a 180-beam scan (range 3.5 m) of that world, plus
