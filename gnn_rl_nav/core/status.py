@@ -76,7 +76,7 @@ class _Message:
         return cls.from_dict(data)
 
     def to_dict(self) -> dict:
-        """The message as JSON-able data (the known fields, then ``extra``)."""
+        """Return the message as JSON-able data (the known fields, then ``extra``)."""
         out = {}
         for f in fields(self):
             if f.name == 'extra':
@@ -92,7 +92,10 @@ class _Message:
 
     def to_json(self) -> str:
         """Compact JSON; ``ValueError`` for a non-finite number."""
-        return json.dumps(self.to_dict(), **_JSON)
+        try:
+            return json.dumps(self.to_dict(), **_JSON)
+        except ValueError as exc:
+            raise ValueError(f'{type(self).__name__}: a non-finite number ({exc})') from None
 
 
 _NUM = (int, float)
@@ -203,7 +206,7 @@ class WorldStatus(_Message):
                            for r in values['robots']]}
 
     def robot(self, name: str) -> WorldRobot:
-        """The robot called ``name``; KeyError if there is none."""
+        """Return the robot called ``name``; KeyError if there is none."""
         for r in self.robots:
             if r.name == name:
                 return r
