@@ -50,6 +50,7 @@ import numpy as np
 import torch
 
 from gnn_rl_nav.core.navigator import DEFAULT_REFINE_SOLVER, REFINE_SOLVERS
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.eval.baselines import BASELINES, make_baseline
 from gnn_rl_nav.eval.metrics import compute_metrics
 from gnn_rl_nav.sim.realism import KNOBS, load_realism, profile_label, PROFILES, RealismSettings
@@ -429,7 +430,8 @@ def run_eval(
 
 
 def arena_metrics(cat: dict[str, torch.Tensor], rough_sum: float, rough_count: int,
-                  max_lin_vel: float = 0.22, dt: float = 0.1) -> dict[str, float]:
+                  max_lin_vel: float = BURGER.max_lin_vel,
+                  dt: float = 0.1) -> dict[str, float]:
     """
     Compute the arena's extra metrics (see the module docstring) from the episode parts.
 
