@@ -257,10 +257,10 @@ def run_pipeline(inference: str, core: int, idle_s: float, drive_s: float,
         watch = None
         procs = [world]
         try:
+            t_exec = time.monotonic()
             watch_proc = Process('navigator', nav_cmd, env, tmp)
             procs.append(watch_proc)
             watch = _Watch(domain_id, robot, watch_proc)
-            t_exec = time.monotonic()
             while not watch.samples:
                 if not watch_proc.alive():
                     raise RuntimeError(f'navigator exited: {watch_proc.tail(1500)}')
