@@ -49,6 +49,7 @@ OUTPUT_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('markers_rate_hz', 2.0, 'rate of navigator/markers [Hz]; 0 = off (read only)',
               0.0, 30.0),
 )
+OUTPUT_PARAMETER_NAMES = tuple(p.name for p in OUTPUT_PARAMETERS)
 
 
 class NavigatorView(NamedTuple):
