@@ -536,6 +536,9 @@ class NavigatorNode(Node):
                     state, reason = 'stuck', self._ended
             elif state == 'stopped':
                 self._progress.hold(now)
+        with self._lock:
+            if goal is not None and self._goal is None and self._ended:
+                state, reason = self._ended_state, self._ended  # cancelled during this tick
         if pose is not None:  # after cmd_vel: the command goes out first
             self._fleet_pub.publish(conv.fleet_state_to_msg(
                 s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
