@@ -58,7 +58,7 @@ def test_health__fresh_sensors_and_full_rate_are_ok_with_the_state_as_message():
     ({'window': WindowStats(1.0, ticks=10, refine_failures=5)}, Level.WARN,
      'refinement failed in 50% of ticks'),
     ({'window': WindowStats(1.0, ticks=10, fleet_rejects=3)}, Level.WARN,
-     '3 fleet states refused'),
+     '3 fleet states refused in 1.0 s'),
     ({'window': WindowStats(1.0, ticks=10, bad_messages=2)}, Level.WARN, '2 bad messages'),
     ({'pose_source': 'localization', 'localization_ok': False,
       'localization_reason': 'waiting for the first localization fix (or an initialpose)'},
@@ -83,6 +83,9 @@ def test_health__the_message_names_only_the_worst_findings():
 def test_health__a_rare_refinement_failure_or_a_short_window_stays_ok():
     assert assess(_healthy(window=WindowStats(1.0, ticks=10, refine_failures=2)), TH)[0] \
         is Level.OK
+    # One late fleet state in a second is no warning (fleet_reject_warn_hz 1).
+    assert assess(_healthy(window=WindowStats(1.0, ticks=10, fleet_rejects=1)), TH)[0] \
+        is Level.OK
     # 0.1 s is one control period: too short to judge the rate by.
     assert assess(_healthy(window=WindowStats(0.1, ticks=0)), TH)[0] is Level.OK
 
@@ -100,14 +103,15 @@ def test_health__window_gives_increments_between_snapshots():
 
 
 def test_health__routine_fleet_filter_refusals_are_not_rejects():
-    # 'rate' (two states of one robot back to back) and 'far' are the filter at work.
-    assert fleet_rejects({'rate': 22, 'far': 3}) == 0
+    # The own echo, two states of one robot back to back and far robots: the filter at work.
+    assert fleet_rejects({'own_name': 459, 'rate': 22, 'far': 3}) == 0  # seen over DDS
     assert fleet_rejects({'rate': 22, 'jump': 2, 'stale': 1, 'future': 1}) == 4
 
 
 @pytest.mark.parametrize('field, value', [('control_rate_hz', 0.0), ('sensor_timeout_s', -1.0),
                                           ('rate_warn_fraction', 1.5),
-                                          ('overrun_warn_fraction', 0.0)])
+                                          ('overrun_warn_fraction', 0.0),
+                                          ('fleet_reject_warn_hz', 0.0)])
 def test_health__thresholds_refuse_bad_values_naming_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         HealthThresholds(**{field: value})

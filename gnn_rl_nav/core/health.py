@@ -15,7 +15,8 @@ Levels: STALE while a sensor has never been heard (nothing to judge yet); ERROR 
 cannot drive (a sensor older than ``sensor_timeout_s``, a stale localization, a control rate
 below half its target, most ticks overrunning); WARN for degraded operation (waiting for a first
 localization fix, the rate below ``rate_warn_fraction`` of its target, overruns, frequent
-refinement failures, fleet states or other messages refused in the window); else OK.
+refinement failures, fleet states refused at more than ``fleet_reject_warn_hz``, other messages
+refused in the window); else OK.
 
 Pure Python: no ROS, no torch.
 """
@@ -28,9 +29,10 @@ import enum
 import math
 
 #: Fleet-filter refusals (``core.fleet_filter.REFUSALS``) that are the filter working as meant on
-#: a healthy fleet, not a fault: a second state of one robot within ``1 / max_rate_hz`` (a tick
-#: on the timer and one on a scan, back to back), a robot beyond ``keep_radius``.
-ROUTINE_FLEET_REFUSALS = frozenset({'rate', 'far'})
+#: a healthy fleet, not a fault: the robot's own state echoed back on ``/fleet/states``, a second
+#: state of one robot within ``1 / max_rate_hz`` (a tick on the timer and one on a scan, back to
+#: back), a robot beyond ``keep_radius``.
+ROUTINE_FLEET_REFUSALS = frozenset({'own_name', 'rate', 'far'})
 
 
 class Level(enum.IntEnum):
@@ -55,6 +57,10 @@ class HealthThresholds:
         overran the control period [-]; ERROR above half.
     :param refine_fail_warn_fraction: WARN when more than this fraction of the window's ticks
         could not refine a path that keeps d_safe [-].
+    :param fleet_reject_warn_hz: WARN when more fleet states than this per second were refused
+        as suspect (stale, from the future, jumping, ...) [1/s], > 0: a neighbour sends about
+        10 a second, so a late packet now and then is no warning, a robot whose states are
+        refused is.
     """
 
     control_rate_hz: float = 10.0  # [Hz]
@@ -62,9 +68,11 @@ class HealthThresholds:
     rate_warn_fraction: float = 0.8  # [-]
     overrun_warn_fraction: float = 0.05  # [-]
     refine_fail_warn_fraction: float = 0.25  # [-]
+    fleet_reject_warn_hz: float = 1.0  # [1/s]
 
     def __post_init__(self) -> None:
-        for name, unit in (('control_rate_hz', 'Hz'), ('sensor_timeout_s', 's')):
+        for name, unit in (('control_rate_hz', 'Hz'), ('sensor_timeout_s', 's'),
+                           ('fleet_reject_warn_hz', '1/s')):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be a finite number > 0 [{unit}], got {value!r}')
@@ -227,8 +235,9 @@ def assess(summary: HealthSummary, thresholds: HealthThresholds) -> tuple[Level,
         failed = w.refine_failures / w.ticks
         if failed > t.refine_fail_warn_fraction:
             findings.append((Level.WARN, f'refinement failed in {failed:.0%} of ticks'))
-    if w.fleet_rejects:
-        findings.append((Level.WARN, f'{w.fleet_rejects} fleet states refused'))
+    if w.fleet_rejects and w.fleet_rejects > t.fleet_reject_warn_hz * w.duration_s:
+        findings.append((Level.WARN, f'{w.fleet_rejects} fleet states refused in '
+                                     f'{w.duration_s:.1f} s'))
     if w.bad_messages:
         findings.append((Level.WARN, f'{w.bad_messages} bad messages'))
     if not findings:
