@@ -90,6 +90,9 @@ def _dist_files(dist: md.Distribution) -> set[Path]:
 def _installed(name: str) -> md.Distribution | None:
     """Return the installed distribution ``name`` (never a stale ``*.egg-info`` in cwd)."""
     found = list(md.distributions(name=name, path=[p for p in sys.path if p not in ('', '.')]))
+    # An installed one (site- or dist-packages) before a source checkout on sys.path.
+    found.sort(key=lambda d: not any(part in ('site-packages', 'dist-packages')
+                                     for part in Path(str(getattr(d, '_path', ''))).parts))
     return found[0] if found else None
 
 
