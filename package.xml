@@ -26,9 +26,11 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- the exported policy's runtime (rosdep key installs it with pip); DAQP, the sqp
-       refinement's QP solver, has no rosdep key: requirements-robot.txt installs it -->
+  <!-- the exported policy's runtime and the ipopt refinement (these rosdep keys install them
+       with pip); DAQP, the sqp refinement's QP solver, has no rosdep key:
+       requirements-robot.txt installs it -->
   <exec_depend>python3-onnxruntime-pip</exec_depend>
+  <exec_depend>casadi-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

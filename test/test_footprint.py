@@ -6,7 +6,7 @@ from gnn_rl_nav.apps.footprint import closure, deps_size, per_state_cpu
 def test_deps__the_robot_set_pulls_no_torch_and_the_torch_pipeline_does():
     robot = closure(['gnn_rl_nav'])
     assert {'numpy', 'onnxruntime', 'daqp'} <= set(robot)
-    assert not {'torch', 'casadi', 'onnx', 'matplotlib'} & set(robot)
+    assert not {'torch', 'onnx', 'matplotlib', 'sympy'} & set(robot)
     with_torch = closure(['gnn_rl_nav', 'torch'])
     assert {'torch', 'sympy'} <= set(with_torch)
     assert deps_size(['gnn_rl_nav'])['mb'] < deps_size(['gnn_rl_nav', 'torch'])['mb']
