@@ -65,13 +65,12 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.core.command_gate import CommandGate, reading_time
-from gnn_rl_nav.core.fleet_filter import FleetFilter, phantom_mask
+from gnn_rl_nav.core.fleet_filter import phantom_mask
 from gnn_rl_nav.core.goal_check import check_goal, OdometryCheck, OdometryLimits, ProgressMonitor
 from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
 from gnn_rl_nav.core.runtime import (
@@ -91,6 +90,7 @@ from gnn_rl_nav.core.settings import (
 )
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
+from gnn_rl_nav.ros.fleet_reader import FleetReader
 from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of this module import
     NodeSettings,
     PARAMETER_NAMES,
@@ -112,11 +112,6 @@ from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module 
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
-# Read best effort (matches any writer), deep enough for a burst of a large fleet between two
-# takes of the fleet reader thread (which takes everything there is, every FLEET_POLL_S).
-FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
-                           history=HistoryPolicy.KEEP_LAST)
-FLEET_POLL_S = 0.005  # [s]
 
 WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
@@ -234,8 +229,6 @@ class NavigatorNode(Node):
         self._ended = ''  # why the last goal ended without arrival (refused, stuck)
         self._ended_state = ''
         self._progress = ProgressMonitor(settings.stuck_timeout_s, settings.stuck_progress_m)
-        self._fleet_lock = threading.Lock()
-        self._fleet = FleetFilter(settings.robot_name, settings.fleet)
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
@@ -265,20 +258,9 @@ class NavigatorNode(Node):
             callback_group=sensor_group)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS,
                                  callback_group=sensor_group)
-        # /fleet/states bypasses the executor: its per-message dispatch (a few hundred messages
-        # a second on a busy robot) is what a flood of other names starved the real neighbours
-        # with. A reader thread takes every message there is and does only cheap work with it,
-        # from a subscription of a helper node that no executor waits on.
-        self._fleet_node = rclpy.create_node(
-            f'{self.get_name()}_fleet_reader', namespace=self.get_namespace(),
-            context=self.context, use_global_arguments=False, start_parameter_services=False,
-            enable_rosout=False)
-        self._fleet_sub = self._fleet_node.create_subscription(
-            Odometry, self.resolve_topic_name(FLEET_TOPIC), lambda _: None, FLEET_SUB_QOS)
-        self._fleet_stop = threading.Event()
-        self._fleet_thread = threading.Thread(target=self._read_fleet, name='fleet_reader',
-                                              daemon=True)
-        self._fleet_thread.start()
+        # /fleet/states bypasses the executor (see gnn_rl_nav.ros.fleet_reader).
+        self._fleet = FleetReader(self, FLEET_TOPIC, settings.robot_name, settings.fleet,
+                                  lambda exc: self._bad_message('fleet', exc))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(settings.period, self._on_timer, clock=steady,
                                         callback_group=tick_group)
@@ -325,8 +307,7 @@ class NavigatorNode(Node):
             self._progress.stuck_timeout_s = settings.stuck_timeout_s
             self._progress.progress_m = settings.stuck_progress_m
             self._pipe = pipe
-        with self._fleet_lock:
-            self._fleet.settings = settings.fleet
+        self._fleet.set_settings(settings.fleet)
         self._gate.sensor_timeout_s = settings.sensor_timeout_s
         if settings.control_rate_hz != old.control_rate_hz:
             self._timer.timer_period_ns = int(settings.period * 1e9)
@@ -426,39 +407,9 @@ class NavigatorNode(Node):
             self._progress.reset(now)
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
-    def _read_fleet(self) -> None:
-        """Take every fleet state there is, every FLEET_POLL_S, until the node goes."""
-        take = self._fleet_sub.handle
-        while not self._fleet_stop.is_set():
-            taken = 0
-            try:
-                with take:
-                    while (item := take.take_message(Odometry, True)) is not None:
-                        self._on_fleet(item[0])
-                        taken += 1
-            except Exception as exc:  # noqa: BLE001 - shut down, or a message rcl cannot take
-                if self._fleet_stop.is_set() or not self.context.ok():
-                    return
-                self._bad_message('fleet', exc)
-            if not taken:
-                self._fleet_stop.wait(FLEET_POLL_S)
-
     def destroy_node(self) -> None:
-        self._fleet_stop.set()
-        self._fleet_thread.join(timeout=1.0)
-        self._fleet_node.destroy_node()
+        self._fleet.close()
         super().destroy_node()
-
-    def _on_fleet(self, data: bytes) -> None:
-        """One serialized fleet state: parse (cheaply), check, keep or refuse."""
-        try:
-            state = conv.fleet_state_from_cdr(data)
-        except ValueError as exc:
-            self._bad_message('fleet', exc)
-            return
-        now = self._ros_now()
-        with self._fleet_lock:
-            self._fleet.offer(state, now)
 
     # -- the tick ---------------------------------------------------------------------------
     def _on_timer(self) -> None:
@@ -558,10 +509,7 @@ class NavigatorNode(Node):
         """Fleet states the robot uses (nearest first) and the phantoms its scan refutes."""
         if pose is None:
             return [], []
-        now = self._ros_now()
-        with self._fleet_lock:
-            self._fleet.set_own_position(pose[:2])
-            near = self._fleet.neighbours(pose[:2], now)
+        near = self._fleet.neighbours(pose[:2])
         if not near or scans is None or s.phantom_tolerance <= 0:
             return near, []
         c, sn = math.cos(pose[2]), math.sin(pose[2])
@@ -615,8 +563,7 @@ class NavigatorNode(Node):
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,
                         extra: dict) -> None:
         goal = self._goal or self._reached
-        with self._fleet_lock:
-            refused = {k: v for k, v in self._fleet.refused.items() if v}
+        refused = self._fleet.refused()
         status = {
             'robot': self._pipe.settings.robot_name, 'state': state, 'reason': reason,
             'policy': str(self._pipe.policy_file),

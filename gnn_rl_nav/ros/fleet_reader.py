@@ -1,0 +1,107 @@
+"""
+The navigator's ``/fleet/states`` reader: a thread of its own, outside the executor.
+
+rclpy's executors dispatch one Python callback per message, and building a Python
+``nav_msgs/Odometry`` (two 36-double covariances) costs about a millisecond on a busy robot: a
+flood of ~1.7k states/s of other names then fills the reader's queue, and a real neighbour's
+states are dropped or arrive stale (issue 13). :class:`FleetReader` instead takes every message
+there is, raw, every :data:`POLL_S`, parses it from CDR
+(:func:`gnn_rl_nav.ros.conversions.fleet_state_from_cdr`, ~30x cheaper) and offers it to the
+ROS-free :class:`gnn_rl_nav.core.fleet_filter.FleetFilter`. The subscription belongs to a
+helper node that no executor waits on (otherwise the executor would take the messages too).
+"""
+
+from __future__ import annotations
+
+import threading
+
+from nav_msgs.msg import Odometry
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from gnn_rl_nav.core.fleet_filter import FleetFilter, FleetFilterSettings
+from gnn_rl_nav.ros import conversions as conv
+
+# Read best effort (matches any writer), deep enough for a burst of a large fleet between two
+# takes of the reader thread.
+FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
+                           history=HistoryPolicy.KEEP_LAST)
+POLL_S = 0.005  # [s] the reader sleeps this long when there was nothing to take
+
+
+class FleetReader:
+    """
+    Read ``topic`` for ``node`` into a :class:`FleetFilter` (thread-safe accessors).
+
+    :param on_bad: called with the exception of a message that cannot be used (counting,
+        logging: it must be cheap and must not raise).
+    """
+
+    def __init__(self, node: Node, topic: str, own_name: str, settings: FleetFilterSettings,
+                 on_bad) -> None:
+        self._clock = node.get_clock()
+        self._on_bad = on_bad
+        self._lock = threading.Lock()
+        self._filter = FleetFilter(own_name, settings)
+        self._node = rclpy.create_node(
+            f'{node.get_name()}_fleet_reader', namespace=node.get_namespace(),
+            context=node.context, use_global_arguments=False, start_parameter_services=False,
+            enable_rosout=False)
+        self._sub = self._node.create_subscription(
+            Odometry, node.resolve_topic_name(topic), lambda _: None, FLEET_SUB_QOS)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='fleet_reader', daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        handle = self._sub.handle
+        while not self._stop.is_set():
+            taken = 0
+            try:
+                with handle:
+                    while (item := handle.take_message(Odometry, True)) is not None:
+                        self._offer(item[0])
+                        taken += 1
+            except Exception as exc:  # noqa: BLE001 - shut down, or a message rcl cannot take
+                if self._stop.is_set() or not self._node.context.ok():
+                    return
+                self._on_bad(exc)
+            if not taken:
+                self._stop.wait(POLL_S)
+
+    def _offer(self, data: bytes) -> None:
+        try:
+            state = conv.fleet_state_from_cdr(data)
+        except ValueError as exc:
+            self._on_bad(exc)
+            return
+        now = self._clock.now().nanoseconds * 1e-9
+        with self._lock:
+            self._filter.offer(state, now)
+
+    # -- for the tick and the parameter callback --------------------------------------------
+    @property
+    def own_name(self) -> str:
+        return self._filter.own_name
+
+    def set_settings(self, settings: FleetFilterSettings) -> None:
+        with self._lock:
+            self._filter.settings = settings
+
+    def neighbours(self, xy) -> list:
+        """Fresh states within comm_radius of the robot at world ``xy`` [m], nearest first."""
+        now = self._clock.now().nanoseconds * 1e-9
+        with self._lock:
+            self._filter.set_own_position(xy)
+            return self._filter.neighbours(xy, now)
+
+    def refused(self) -> dict[str, int]:
+        """Refusals so far by reason (only the reasons that happened)."""
+        with self._lock:
+            return {k: v for k, v in self._filter.refused.items() if v}
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self._node.destroy_node()
