@@ -111,7 +111,8 @@ def plan_rows(scenarios: list[str] | None, profiles: list[str], methods: list[st
     List the grid's rows in the order they are run.
 
     ``tb3`` first (the headline profile); within a profile the slow Lagrangian variant comes
-    after every other method, so a grid cut short still has the comparisons of the summary.
+    after every other method, and every scenario's first robot count comes before the second,
+    so a grid cut short still covers every scenario in the summary.
     """
     rows = []
     order = sorted(profiles, key=lambda p: (p != 'tb3', p))
@@ -119,11 +120,12 @@ def plan_rows(scenarios: list[str] | None, profiles: list[str], methods: list[st
     names = scenarios or [name for name, _ in GRID]
     for profile in order:
         for late in (False, True):
-            for name in names:
-                counts = (robots or {}).get(name, grid.get(name, ()))
-                for n in counts:
-                    rows += [Row(name, n, profile, m) for m in methods
-                             if (m == 'gnn-rl-apf-lagrangian') == late]
+            for rank in range(max(len((robots or {}).get(n, grid.get(n, ()))) for n in names)):
+                for name in names:
+                    counts = (robots or {}).get(name, grid.get(name, ()))
+                    if rank < len(counts):
+                        rows += [Row(name, counts[rank], profile, m) for m in methods
+                                 if (m == 'gnn-rl-apf-lagrangian') == late]
     return rows
 
 
