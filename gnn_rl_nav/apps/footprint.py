@@ -166,7 +166,7 @@ class _Watch:
 
         self.proc = proc
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        rclpy.init(args=[], context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node('footprint', context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
