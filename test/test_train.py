@@ -138,6 +138,17 @@ def test_train_cli__tiny_run_writes_a_policy_and_resumes_from_its_checkpoint(tmp
     resumed = GnnPolicy.load(out / 'policy.pt')
     assert resumed.meta['robot_steps'] > steps
     assert resumed.meta['bc_iterations'] == 2
+    # shipping writes the card and re-exports the actor the robot runs (never a stale .onnx)
+    dest = tmp_path / 'policies'
+    done = subprocess.run([sys.executable, '-m', 'gnn_rl_nav.cli', 'ship', '--run', str(out),
+                           '--name', 'gnn-rl-apf', '--dest', str(dest)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    from gnn_rl_nav.core.runtime import load_navigator
+
+    _, used = load_navigator(dest / 'gnn-rl-apf.pt', inference='onnx')  # refuses a stale one
+    assert used == dest / 'gnn-rl-apf.onnx'
+    assert 'gnn-rl-apf.onnx' in (dest / 'gnn-rl-apf.md').read_text()
 
 
 def test_train_cli__missing_config_is_a_one_line_error(tmp_path):

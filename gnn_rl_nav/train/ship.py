@@ -13,6 +13,7 @@ import json
 from pathlib import Path
 import shutil
 
+from gnn_rl_nav.core.export import export_onnx
 from gnn_rl_nav.core.policy import GnnPolicy
 
 POLICY_DIR = Path(__file__).resolve().parent.parent / 'policies'
@@ -112,7 +113,14 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
               'The full tables (50 episodes a row, beside the paper) are in docs/results.md '
               '(`gnn-rl-nav reproduce`).', '',
               'Each row: `gnn-rl-nav eval --scenario S --robots N --method M --episodes E '
-              '--seed K --policy <this file> --json OUT`.', '']
+              '--seed K --policy <this file> --json OUT`.', '',
+              '## On the robot', '',
+              f'The navigator node runs `{name}.onnx` (the actor of this policy exported with '
+              f'`gnn-rl-nav export --policy gnn_rl_nav/policies/{name}.pt`; no torch needed, '
+              'onnxruntime only; parameter `inference: auto` picks it whenever it sits beside '
+              f'the `.pt`). `{name}.pt` is the training checkpoint (actor and critic), for '
+              'training, evaluation and the simulator, and for the node with '
+              '`inference: torch`.', '']
     card = dest / f'{name}.md'
     card.write_text('\n'.join(lines))
     return card
@@ -133,7 +141,10 @@ def main(argv: list[str]) -> int:
         if not e.is_file():
             raise FileNotFoundError(f'evaluation file {e} does not exist')
     a.dest.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, a.dest / f'{a.name}.pt')
+    shipped = a.dest / f'{a.name}.pt'
+    shutil.copyfile(src, shipped)
+    # The robot runs the exported actor: re-export it, or the node would refuse a stale .onnx.
+    onnx_file = export_onnx(GnnPolicy.load(shipped), a.dest / f'{a.name}.onnx', source=shipped)
     card = write_card(a.run, a.name, a.eval, a.dest, a.note)
-    print(f'shipped {a.dest / (a.name + ".pt")} with {card}')
+    print(f'shipped {shipped} and {onnx_file} with {card}')
     return 0
