@@ -8,3 +8,7 @@
 scenario: circle
 robots: 4
 seed: 0
+overrides:            # the paper formation exactly (no per-episode rotation or jitter)
+  random_rotation: false
+  radius_jitter: 0.0
+  spacing_jitter: 0.0

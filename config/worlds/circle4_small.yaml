@@ -7,3 +7,6 @@ seed: 0
 overrides:
   map_size: [8.0, 8.0]
   radius: 2.0
+  random_rotation: false
+  radius_jitter: 0.0
+  spacing_jitter: 0.0
