@@ -11,8 +11,8 @@ import json
 
 import pytest
 
-from gnn_rl_nav.eval.arena import main, plan_rows, summary_table
-from gnn_rl_nav.eval.harness import UsageError
+from gnn_rl_nav.eval.arena import GRID, main, METHODS, plan_rows, summary_table
+from gnn_rl_nav.eval.harness import run_eval, UsageError
 
 
 def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, capsys):
@@ -63,3 +63,13 @@ def test_arena__grid_puts_tb3_first_and_the_summary_compares_our_best_with_the_b
 def test_arena__user_mistakes_are_usage_errors(argv, message, tmp_path):
     with pytest.raises(UsageError, match=message):
         main([*argv, '--out', str(tmp_path / 'a.md')])
+
+
+@pytest.mark.parametrize('scenario', [name for name, _ in GRID])
+def test_arena__every_scenario_runs_every_method_under_tb3(scenario):
+    n = min(dict(GRID)[scenario])
+    for method in METHODS:
+        r = run_eval(scenario, n, method, 1, 0, progress=False, max_steps=3, realism='tb3',
+                     refine_solver='dual')
+        assert r['robots_total'] == n and r['realism']['profile'] == 'tb3', method
+        assert r['robot_steps'] > 0, method
