@@ -72,6 +72,7 @@ from std_msgs.msg import String
 from gnn_rl_nav.core.command_gate import CommandGate, reading_time
 from gnn_rl_nav.core.fleet_filter import phantom_mask
 from gnn_rl_nav.core.goal_check import check_goal, OdometryCheck, OdometryLimits, ProgressMonitor
+from gnn_rl_nav.core.health import fleet_rejects, HealthCounters
 from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
 from gnn_rl_nav.core.runtime import (
     build_observation,
@@ -91,6 +92,7 @@ from gnn_rl_nav.core.settings import (
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fleet_reader import FleetReader
+from gnn_rl_nav.ros.health_output import HealthOutput, NavigatorView, OUTPUT_PARAMETER_NAMES
 from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of this module import
     NodeSettings,
     PARAMETER_NAMES,
@@ -99,6 +101,7 @@ from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of
     settings_from_values,
 )
 from gnn_rl_nav.ros.params import check_command_line, describe, unknown_parameter_error
+from gnn_rl_nav.ros.pose_input import POSE_PARAMETER_NAMES, PoseInput
 from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module import
     CMD_QOS,
     FLEET_PUB_QOS,
@@ -205,7 +208,9 @@ class NavigatorNode(Node):
         super().__init__(NODE_NAME)
         for spec in PARAMETERS:
             self.declare_parameter(spec.name, spec.default, describe(spec))
-        unknown = unknown_parameter_error(self._parameter_overrides, PARAMETER_NAMES)
+        unknown = unknown_parameter_error(
+            self._parameter_overrides,
+            PARAMETER_NAMES + POSE_PARAMETER_NAMES + OUTPUT_PARAMETER_NAMES)
         if unknown:
             raise ConfigError(unknown)
         # robot_name '' = the namespace without '/' (the node's name when there is none).
@@ -232,6 +237,9 @@ class NavigatorNode(Node):
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
+        self._refine_failures = 0
+        self._view = ('idle', 'no goal', [])  # state, reason, neighbours of the last tick
+        self._last_paths = (None, None)  # the last decision's policy and refined paths
         self._tick_ms = 0.0
         self._tick_ms_max = 0.0
         self._last_tick = -math.inf
@@ -258,6 +266,9 @@ class NavigatorNode(Node):
             callback_group=sensor_group)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS,
                                  callback_group=sensor_group)
+        # pose_source odom | localization, amcl_pose and initialpose (ros/pose_input.py).
+        self._pose_input = PoseInput(self, settings.initial_pose, settings.world_frame,
+                                     callback_group=sensor_group)
         # /fleet/states bypasses the executor (see gnn_rl_nav.ros.fleet_reader).
         self._fleet = FleetReader(self, FLEET_TOPIC, settings.robot_name, settings.fleet,
                                   lambda exc: self._bad_message('fleet', exc))
@@ -268,6 +279,9 @@ class NavigatorNode(Node):
                                                        callback_group=tick_group)
         self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady,
                           callback_group=watchdog_group)
+        # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py);
+        # before the node's parameter callback: declaring a parameter runs it.
+        self._health = HealthOutput(self, self._operator_view, self._pose_input)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
             f'{settings.robot_name}: {settings.navigator.method} with policy '
@@ -370,12 +384,13 @@ class NavigatorNode(Node):
         self._gate.release('odom')
         with self._lock:
             self._odom = (pose, vel)
+        self._pose_input.on_odom(msg.header.stamp, pose)
         self._gate.mark('odom', taken)
 
     def _world_pose(self, settings: NodeSettings):
         with self._lock:
             odom = self._odom
-        return None if odom is None else conv.compose_pose(settings.initial_pose, odom[0])
+        return None if odom is None else self._pose_input.world_pose()
 
     def _end_goal(self, state: str, reason: str) -> None:
         """Cancel the goal and stop: a refused goal, a stuck robot."""
@@ -446,7 +461,8 @@ class NavigatorNode(Node):
         s = pipe.settings
         stamp = self.get_clock().now().to_msg()
         goal, odom, scans, filled, remembered = self._snapshot(pipe.spec, now)
-        blocked = self._gate.holds() + self._gate.stale(now)
+        blocked = self._gate.holds() + self._gate.stale(now) + [
+            r for r in [self._pose_input.stop_reason()] if r]
         scan_age = self._gate.age('scan', now)
         if scan_age is None or scan_age >= s.sensor_timeout_s:
             with self._lock:
@@ -454,7 +470,7 @@ class NavigatorNode(Node):
         pose = vel = None
         if odom is not None and self._gate.age('odom', now) is not None \
                 and self._gate.age('odom', now) < s.sensor_timeout_s:
-            pose, vel = conv.compose_pose(s.initial_pose, odom[0]), odom[1]
+            pose, vel = self._pose_input.world_pose(), odom[1]
         neighbours, phantoms = self._neighbours(pose, scans, s)
         extra: dict = {'memory_points': remembered, 'memory_filled': filled}
         if goal is None:
@@ -501,6 +517,7 @@ class NavigatorNode(Node):
             self._overruns += 1
         extra['phantoms'] = phantoms
         self._publish_status(state, reason, pose, neighbours, stamp, extra)
+        self._view = (state, reason, [(n.name, n.pose[:2]) for n in neighbours])
         if state != self._last_state:
             self.get_logger().info(f'{state}: {reason}')
             self._last_state = state
@@ -531,6 +548,7 @@ class NavigatorNode(Node):
         decision = pipe.navigator.decide(obs)
         v, w = (float(x) for x in decision.cmd[0])
         code = int(decision.status[0])
+        self._last_paths = (decision.path_rl[0], decision.path[0])
         with self._lock:  # zero if the goal was cancelled or the data expired meanwhile
             if self._goal != goal:
                 v = w = 0.0
@@ -548,6 +566,7 @@ class NavigatorNode(Node):
                     self._reached, self._goal = goal, None
             return 'reached', 'within goal_tolerance of the goal', extra
         if code == REFINE_FAILED_STOP:
+            self._refine_failures += 1
             return 'stopped', 'refinement cannot keep d_safe: turning in place', extra
         if code == INVALID_INPUT:
             return 'stopped', 'non-finite observation', extra
@@ -576,6 +595,35 @@ class NavigatorNode(Node):
             'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
             'fleet_refused': refused, **extra}
         self._status_pub.publish(String(data=NavigatorStatus.from_dict(status).to_json()))
+
+    def _operator_view(self) -> NavigatorView:
+        """Return what /diagnostics and navigator/markers show (HealthOutput's timers ask)."""
+        now = time.monotonic()
+        s = self._pipe.settings
+        state, reason, neighbours = self._view
+        scan_age, odom_age = self._gate.age('scan', now), self._gate.age('odom', now)
+        fresh = odom_age is not None and odom_age < s.sensor_timeout_s
+        refused = self._fleet.refused()
+        paths = self._last_paths if self._goal is not None else (None, None)
+        counters = HealthCounters(
+            stamp=now, ticks=self._ticks, overruns=self._overruns,
+            refine_failures=self._refine_failures,
+            fleet_rejects=fleet_rejects(refused) + self._bad['fleet'],
+            bad_messages=sum(n for k, n in self._bad.items() if k != 'fleet')
+            + self._pose_input.bad_fixes)
+        return NavigatorView(
+            robot=s.robot_name, world_frame=s.world_frame, state=state, reason=reason,
+            scan_age_s=scan_age, odom_age_s=odom_age,
+            pose=self._pose_input.world_pose() if fresh else None,
+            goal=self._goal or self._reached, neighbours=neighbours, counters=counters,
+            tick_ms=self._tick_ms, tick_ms_max=self._tick_ms_max,
+            control_rate_hz=s.control_rate_hz, sensor_timeout_s=s.sensor_timeout_s,
+            robot_radius=s.navigator.robot_radius, d_safe=s.navigator.d_safe,
+            goal_tolerance=s.navigator.goal_tolerance, policy_path=paths[0],
+            refined_path=paths[1], extra=(
+                ('Fleet-state refusals', ', '.join(f'{k} {n}' for k, n in refused.items()) or '-'),
+                ('Holds', '; '.join(self._gate.holds()) or '-'),
+                ('Policy', str(self._pipe.policy_file))))
 
     def stop_robot(self) -> None:
         """Shutdown: zero now and for good (the tick thread may still be running)."""
