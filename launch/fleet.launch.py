@@ -9,6 +9,11 @@ rad]. Every navigator reads the same parameter file (keyed ``/**``, default
 ``share/gnn_rl_nav/config/navigator.yaml``). On a fleet each robot usually runs its own
 navigator (``ros2 run gnn_rl_nav navigator --ros-args -r __ns:=/tb3_0 ...``); this file starts
 several from one machine, e.g. for a simulator or a shared base station.
+
+``pose_source:=localization`` makes every navigator take its world pose from its localizer's
+fixes (``/<robot>/amcl_pose``; ``localization_topic:=pose`` for slam_toolbox) instead of
+``initial_pose`` composed with odometry; the poses in ``robots`` are then only used until the
+first fix (no motion before it). '' (default) leaves both to the parameter file.
 """
 
 import os
@@ -43,11 +48,17 @@ def parse_robots(text: str) -> list:
 def _navigators(context, *args, **kwargs):
     params_file = LaunchConfiguration('params_file').perform(context)
     policy = LaunchConfiguration('policy').perform(context)
+    pose_source = LaunchConfiguration('pose_source').perform(context)
+    localization_topic = LaunchConfiguration('localization_topic').perform(context)
     groups = []
     for name, pose in parse_robots(LaunchConfiguration('robots').perform(context)):
         overrides = {'initial_pose': pose, 'robot_name': name}
         if policy:
             overrides['policy'] = policy
+        if pose_source:
+            overrides['pose_source'] = pose_source
+        if localization_topic:
+            overrides['localization_topic'] = localization_topic
         groups.append(GroupAction([
             PushRosNamespace(name),
             Node(package=PACKAGE, executable='navigator', name='navigator', output='screen',
@@ -66,5 +77,10 @@ def generate_launch_description():
                               description='navigator parameter file (keyed /**)'),
         DeclareLaunchArgument('policy', default_value='',
                               description="policy file; '' = the shipped one"),
+        DeclareLaunchArgument('pose_source', default_value='',
+                              description="odom | localization; '' = the parameter file's"),
+        DeclareLaunchArgument('localization_topic', default_value='',
+                              description="fix topic of each robot (amcl_pose, slam_toolbox: "
+                                          "pose); '' = the parameter file's"),
         OpaqueFunction(function=_navigators),
     ])
