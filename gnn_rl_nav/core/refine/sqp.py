@@ -53,7 +53,9 @@ class SqpSettings:
     max_iter: int = 8
     repair_iter: int = 8
     segment_points: int = 8
-    start_inflation: float = 0.0
+    # 1 cm as Ipopt's: with 0 (starts touching d_safe) robots timed out in 67.5 % of sparse
+    # tb3 runs (seed 7, 20 episodes; ipopt 2.5 %), with 1 cm 2.5 %
+    start_inflation: float = 0.01
     inflation: float = 0.0
     trust: float = 0.2
     step_tol: float = 1e-4
