@@ -172,7 +172,7 @@ def _gate(timeout=0.5):
     from gnn_rl_nav.core.command_gate import CommandGate
 
     sent = []
-    gate = CommandGate(lambda v, w: sent.append((v, w)), BURGER.max_lin_vel,
+    gate = CommandGate(lambda v, w, stamp: sent.append((v, w)), BURGER.max_lin_vel,
                        BURGER.max_ang_vel, timeout)
     return gate, sent
 

@@ -40,6 +40,7 @@ from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.apps.launch import node_command, Process, ros_args, ros_domain, ros_env
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 
@@ -51,6 +52,19 @@ def _room_ranges(angles: np.ndarray, box=(-1.0, -0.7, 3.0, 1.2)) -> np.ndarray:
         tx = np.where(c > 0, box[2] / c, np.where(c < 0, box[0] / c, np.inf))
         ty = np.where(s > 0, box[3] / s, np.where(s < 0, box[1] / s, np.inf))
     return np.minimum(tx, ty)
+
+
+def _disc_ranges(angles: np.ndarray, centres: list, radius: float) -> np.ndarray:
+    """Ranges [m] from the origin to the nearest of the discs at ``centres`` (inf: no hit)."""
+    d = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (A, 2) beam directions
+    out = np.full(len(angles), np.inf)
+    for cx, cy in centres:
+        along = d @ np.array([cx, cy])  # [m] closest approach of the beam to the centre
+        miss2 = cx * cx + cy * cy - along * along
+        hit = (along > 0) & (miss2 <= radius * radius)
+        t = along - np.sqrt(np.maximum(radius * radius - miss2, 0.0))
+        out = np.where(hit, np.minimum(out, t), out)
+    return out
 
 
 def _percentile(values: list, q: float) -> float | None:
@@ -116,10 +130,13 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
         angles = np.arange(360) * (2.0 * math.pi / 360)
-        ranges = _room_ranges(angles)
-        ranges = np.where(ranges <= 3.5, ranges, 0.0).astype(np.float32).tolist()
         ring = [(1.0 + 2.0 * k / max(neighbours - 1, 1), 2.0 * math.pi * k / max(neighbours, 1))
                 for k in range(neighbours)]
+        # The room's walls and the fake robots' discs: a neighbour the LiDAR does not see where
+        # it claims to be is refused as a phantom by the navigator.
+        ranges = np.minimum(_room_ranges(angles), _disc_ranges(
+            angles, [(r * math.cos(a), r * math.sin(a)) for r, a in ring], BURGER.radius))
+        ranges = np.where(ranges <= 3.5, ranges, 0.0).astype(np.float32).tolist()
 
         def publish_scan():
             msg = LaserScan()

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import threading
-from typing import Callable
+from typing import Any, Callable
 
 SENSORS = ('scan', 'odom')
 PLAUSIBLE_DELAY_S = (-0.05, 1.0)  # [s] a stamp this far behind our clock (or ahead) is trusted
@@ -44,9 +44,9 @@ def reading_time(arrival: float, clock_now: float, stamp: float) -> float:
 class CommandGate:
     """See the module docstring."""
 
-    def __init__(self, send: Callable[[float, float], None], max_lin_vel: float,
+    def __init__(self, send: Callable[[float, float, Any], None], max_lin_vel: float,
                  max_ang_vel: float, sensor_timeout_s: float) -> None:
-        self._send = send  # publishes (v [m/s], w [rad/s])
+        self._send = send  # publishes (v [m/s], w [rad/s], stamp: the tick's, or None: now)
         self._lock = threading.RLock()
         self.max_lin_vel = max_lin_vel  # [m/s] the robot model's hard limit
         self.max_ang_vel = max_ang_vel  # [rad/s]
@@ -102,19 +102,25 @@ class CommandGate:
             return list(self._holds.values())
 
     # -- output -----------------------------------------------------------------------------
-    def _publish(self, v: float, w: float) -> None:
-        self._send(v, w)
+    def _publish(self, v: float, w: float, stamp: Any = None) -> None:
+        self._send(v, w, stamp)
         self.moving = v != 0.0 or w != 0.0
         self.sent += 1
 
-    def send(self, v: float, w: float, now: float) -> tuple[float, float]:
-        """Publish the command the gate allows (see the module docstring); return it."""
+    def send(self, v: float, w: float, now: float, stamp: Any = None) -> tuple[float, float]:
+        """
+        Publish the command the gate allows (see the module docstring); return it.
+
+        ``stamp`` (opaque to the gate) is handed to the publisher: a control tick passes its
+        own, so cmd_vel, plan and status of one tick carry the same stamp; ``None`` (the
+        watchdog's and the holds' zeros) means the time of sending.
+        """
         with self._lock:
             if self._holds or self.stale(now) or not (math.isfinite(v) and math.isfinite(w)):
                 v = w = 0.0
             v = min(max(v, -self.max_lin_vel), self.max_lin_vel)
             w = min(max(w, -self.max_ang_vel), self.max_ang_vel)
-            self._publish(v, w)
+            self._publish(v, w, stamp)
             return v, w
 
     def stop(self) -> None:

@@ -481,7 +481,7 @@ class NavigatorNode(Node):
             else:
                 state, reason = 'idle', 'no goal'
         elif blocked or scans is None or pose is None:
-            self._gate.send(0.0, 0.0, now)
+            self._gate.send(0.0, 0.0, now, stamp)
             self._progress.hold(now)
             state, reason = 'stopped', '; '.join(blocked) or 'no valid scan'
         else:
@@ -491,7 +491,7 @@ class NavigatorNode(Node):
                 state, reason, extra = self._decide(pipe, goal, scans, pose, vel, neighbours,
                                                     stamp, extra)
             except Exception as exc:  # noqa: BLE001 - a robot must stop, not crash
-                self._gate.send(0.0, 0.0, now)
+                self._gate.send(0.0, 0.0, now, stamp)
                 state, reason = 'stopped', f'internal error: {exc!r}'
                 self.get_logger().error(f'tick failed: {exc!r}',
                                         throttle_duration_sec=LOG_THROTTLE_S)
@@ -552,7 +552,7 @@ class NavigatorNode(Node):
         with self._lock:  # zero if the goal was cancelled or the data expired meanwhile
             if self._goal != goal:
                 v = w = 0.0
-            v, w = self._gate.send(v, w, time.monotonic())
+            v, w = self._gate.send(v, w, time.monotonic(), stamp)
         self._plan_pub.publish(conv.path_to_msg(
             decision.path[0], pose, pipe.settings.world_frame, stamp))
         extra = {**extra, 'cmd': [_num(v), _num(w)],
@@ -573,11 +573,17 @@ class NavigatorNode(Node):
         return 'navigating', 'following the refined path', extra
 
     # -- publishing -------------------------------------------------------------------------
-    def _send_cmd(self, v: float, w: float) -> None:
-        """Publish one command (only the gate calls this: it clamps and checks first)."""
+    def _send_cmd(self, v: float, w: float, stamp=None) -> None:
+        """
+        Publish one command (only the gate calls this: it clamps and checks first).
+
+        A tick's command carries the tick's stamp (the status's ``stamp``, which tools pair
+        with it); the watchdog's zero is stamped when it is sent.
+        """
+        if stamp is None:
+            stamp = self.get_clock().now().to_msg()
         self._cmd_pub.publish(conv.twist_msg(
-            v, w, self._pipe.settings.cmd_vel_stamped, self.get_clock().now().to_msg(),
-            BASE_FRAME))
+            v, w, self._pipe.settings.cmd_vel_stamped, stamp, BASE_FRAME))
 
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,
                         extra: dict) -> None:
