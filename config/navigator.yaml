@@ -25,7 +25,7 @@
     control_rate_hz: 10.0             # [Hz] control tick
     tick_on_scan: true                # also tick as soon as a scan arrives
     sensor_timeout_s: 0.5             # [s] older scan or odometry stops the robot
-    scan_memory_s: 3.0                # [s] returns kept as obstacles where later beams are empty
+    scan_memory_s: 0.0                # [s] returns kept where later beams are empty (0: off)
     blind_fault_range: 2.5            # [m] all returns lost after one this near: blind, stop
     comm_radius: 3.5                  # [m] neighbours farther away are left out
     max_neighbours: 6                 # K nearest neighbours the policy sees

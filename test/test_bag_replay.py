@@ -258,13 +258,15 @@ def replay_regression(ros, bag: Path, policy: Path, robot_index: int = 0) -> dic
     status = ros.session.status(ns)
     cmds = ros.session.record(TwistStamped, f'{ns}/cmd_vel', RELIABLE,
                               convert=conv.twist_from_msg)
+    # On the bag's clock: the recorded fleet states carry the recording's stamps, which the
+    # navigator's fleet filter refuses as stale on the wall clock.
     nav = ros.navigator(ns, {**run['navigator_params'], 'policy': str(policy),
-                             'initial_pose': robot['initial_pose']})
+                             'initial_pose': robot['initial_pose'], 'use_sim_time': True})
     wait_until(lambda: status.last() is not None or not nav.alive(), START_TIMEOUT,
                'the navigator')
     assert nav.alive(), nav.output()
     inputs = [f'{ns}/scan', f'{ns}/odom', f'{ns}/goal_pose', '/fleet/states']
-    proc = replay(ros, '/replay', bag=str(bag), topics=inputs,
+    proc = replay(ros, '/replay', bag=str(bag), topics=inputs, publish_clock=True,
                   wait_for_subscribers=[f'{ns}/scan', f'{ns}/odom', f'{ns}/goal_pose'])
     assert proc.wait(timeout=180.0) == 0, proc.output()
     wait_until(lambda: status.last()['state'] in ('reached', 'stopped'), 5.0, 'the end')

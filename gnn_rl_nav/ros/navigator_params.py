@@ -77,9 +77,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'also run the tick as soon as a scan arrives (lowest scan-to-command latency)'),
     ParamSpec('sensor_timeout_s', 0.5, 'scan or odometry older than this stops the robot [s]',
               0.0, 10.0),
-    ParamSpec('scan_memory_s', _MEM.memory_s,
+    # Off by default: the remembered returns also fill the policy's newest frame, and in a
+    # fleet the returns of a neighbour that drove on stay there as ghosts (replaying bags/
+    # circle4_small with 3.0 s changed the commands of 84 of 98 ticks with the same inputs).
+    ParamSpec('scan_memory_s', 0.0,
               'returns are remembered this long as obstacles where later scans read no return '
-              '[s]', 0.0, 60.0),
+              '(0: off) [s]', 0.0, 60.0),
     ParamSpec('blind_fault_range', _MEM.fault_range,
               'a scan losing every return right after one nearer than this is a blind sensor: '
               'stop until it returns something [m]', 0.0, 100.0),
