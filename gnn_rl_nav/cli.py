@@ -30,7 +30,7 @@ COMMANDS = {
     'eval': ('gnn_rl_nav.eval.harness', 'evaluate a method on one of the paper protocols'),
     'reproduce': ('gnn_rl_nav.eval.report', 'regenerate docs/results.md (Tables 2-5)'),
     'arena': ('gnn_rl_nav.eval.arena', 'the arena grid into docs/arena.md (issue 11)'),
-    'bench': ('gnn_rl_nav.eval.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
+    'bench': ('gnn_rl_nav.apps.bench', 'benchmarks: latency | sim | ros-latency | fleet'),
     'demo': ('gnn_rl_nav.apps.demo', 'headless fleet demo over real DDS'),
     'record': ('gnn_rl_nav.apps.record', 'record a fleet run into an MCAP bag'),
     'export': ('gnn_rl_nav.apps.export', 'a policy as ONNX, the file the robot runs'),

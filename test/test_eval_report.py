@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from gnn_rl_nav import cli
+from gnn_rl_nav.apps.bench import main as bench_main
 from gnn_rl_nav.core.policy import GnnPolicy
-from gnn_rl_nav.eval.bench import main as bench_main
 from gnn_rl_nav.eval.report import main as report_main
 from gnn_rl_nav.eval.report import PAPER, SUMMARY_END, SUMMARY_START
 

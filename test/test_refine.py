@@ -324,7 +324,7 @@ def test_ipopt_refiner__ctrl_c_during_a_solve_still_interrupts_the_program():
 
     code = (
         'import os, signal, threading\n'
-        'from gnn_rl_nav.eval.bench_refine import make_cases\n'
+        'from gnn_rl_nav.apps.bench_refine import make_cases\n'
         'from gnn_rl_nav.core.refine import make_refiner\n'
         'path, points, mask, margin = make_cases(2000, 6, 0)\n'
         'r = make_refiner("ipopt")\n'
@@ -417,7 +417,7 @@ def test_ipopt__keeps_the_warm_start_only_when_no_fresh_start_exists(monkeypatch
 
 
 def test_feasible_start__keeps_the_clearance_from_every_point_or_reports_none():
-    from gnn_rl_nav.eval.bench_refine import make_cases
+    from gnn_rl_nav.apps.bench_refine import make_cases
 
     path, pts, mask, margin = make_cases(40, 6, seed=5)
     s = RefineSettings()

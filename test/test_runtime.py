@@ -228,7 +228,7 @@ def test_navigator_node__does_not_load_torch_or_casadi_where_they_are_installed(
 
 
 def test_bench_latency__times_the_torch_and_the_onnx_pipeline():
-    from gnn_rl_nav.eval.bench import latency
+    from gnn_rl_nav.apps.bench import latency
 
     out = latency(samples=2, configs=1, neighbours=(3,), solvers=('sqp',), progress=False,
                   refine_rows=False)

@@ -1,6 +1,6 @@
 """The simulator benchmark runs and reports what it promises."""
 
-from gnn_rl_nav.sim.bench import run
+from gnn_rl_nav.apps.bench_sim import run
 
 
 def test_bench__reports_throughput_per_batch_and_the_lidar_speedup():

@@ -162,7 +162,7 @@ def test_lidar__other_beam_counts_and_large_obstacles_match_the_reference(beams)
 
 @pytest.mark.parametrize('name', ['dense', 'train_corridor', 'circle'])
 def test_lidar__matches_the_reference_on_scenario_maps_during_an_episode(name):
-    from gnn_rl_nav.sim.bench import goal_seeking_cmd
+    from gnn_rl_nav.apps.bench_sim import goal_seeking_cmd
     from gnn_rl_nav.sim.scenarios import make_scenario
 
     world = BatchedWorld(make_scenario(name, 2, 4, seed=3), dtype=torch.float64)

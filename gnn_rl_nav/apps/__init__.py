@@ -15,6 +15,7 @@ command line (:mod:`gnn_rl_nav.cli`) and the tests do.
   :mod:`~gnn_rl_nav.apps.footprint`, :mod:`~gnn_rl_nav.apps.soak` (``bench ros-latency | fleet
   | footprint | soak``).
 
-The ROS-free benchmarks (``bench latency | sim``, ``eval/bench_refine.py``) live beside what they
-measure, in ``eval/`` and ``sim/``, importable without rclpy.
+The ROS-free benchmarks are programs too: :mod:`~gnn_rl_nav.apps.bench` (``bench latency |
+sim``), :mod:`~gnn_rl_nav.apps.bench_sim` and :mod:`~gnn_rl_nav.apps.bench_refine`; they import
+no rclpy, so they run where ROS is not installed.
 """

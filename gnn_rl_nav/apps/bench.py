@@ -13,9 +13,9 @@ timed region. The observation keeps only the ``max_neighbours`` (6) nearest robo
 communication radius: with 10 or 20 robots around, the farther ones enter neither the GCN nor
 the APF / refinement as neighbour discs, only as LiDAR points where the scan sees them; each
 row says how many neighbours the observation held. Rows of
-``gnn_rl_nav.eval.bench_refine.run()`` are added when that module exists.
+``gnn_rl_nav.apps.bench_refine.run()`` are added when that module exists.
 
-``sim``: :func:`gnn_rl_nav.sim.bench.run` (robot-steps per second of step + LiDAR, and the
+``sim``: :func:`gnn_rl_nav.apps.bench_sim.run` (robot-steps per second of step + LiDAR, and the
 vectorised LiDAR's speed-up over the reference).
 
 The shipped policy of each variant is used when present, else a freshly initialised
@@ -168,7 +168,7 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
     :param inference: ``torch`` (``Navigator`` on the ``.pt``) and/or ``onnx`` (the robot's
         torch-free :class:`~gnn_rl_nav.core.runtime.OnnxNavigator` on the shipped ``.onnx``,
         numpy observation); each row says which.
-    :param refine_rows: also run ``gnn_rl_nav.eval.bench_refine`` (when it exists).
+    :param refine_rows: also run ``gnn_rl_nav.apps.bench_refine`` (when it exists).
     :return: ``{'rows': [...], 'policies': {...}, 'notes': [...], 'refine_rows': [...]}``.
     """
     from gnn_rl_nav.core.navigator import (
@@ -266,8 +266,8 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
                  'for gnn-rl and gnn-rl-apf it is what the refinement would have had to fix')
     out = {'kind': 'latency', 'threads': 1, 'configs': configs, 'seed': seed, 'rows': rows,
            'policies': policies, 'notes': notes, 'refine_rows': []}
-    if refine_rows and importlib.util.find_spec('gnn_rl_nav.eval.bench_refine') is not None:
-        from gnn_rl_nav.eval import bench_refine
+    if refine_rows and importlib.util.find_spec('gnn_rl_nav.apps.bench_refine') is not None:
+        from gnn_rl_nav.apps import bench_refine
 
         out['refine_rows'] = list(bench_refine.run())
     return out
@@ -323,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         for row in data['refine_rows']:
             print('refine: ' + ', '.join(f'{k}={v}' for k, v in row.items()))
     else:
-        from gnn_rl_nav.sim import bench as sim_bench
+        from gnn_rl_nav.apps import bench_sim as sim_bench
 
         if any(b < 1 for b in args.batch_sizes):
             raise UsageError('--batch-sizes must all be >= 1')

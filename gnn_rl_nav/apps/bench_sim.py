@@ -1,7 +1,7 @@
 """
 Throughput of the batched world: robot-steps per second of ``step()`` + ``scan()``.
 
-``python -m gnn_rl_nav.sim.bench`` prints one row per batch size and the speed-up of the
+``python -m gnn_rl_nav.apps.bench_sim`` prints one row per batch size and the speed-up of the
 vectorised lidar over the reference loops. Robots drive towards their goals with a simple
 proportional controller (computed outside the timed region), so they meet, collide and arrive
 as in an episode.

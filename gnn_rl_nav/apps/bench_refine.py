@@ -257,7 +257,7 @@ def _run(samples: int, seed: int, neighbours: tuple[int, ...], batch: int,
 
 
 def main(argv=None) -> None:
-    """``python -m gnn_rl_nav.eval.bench_refine [--seed S] [--samples N] [--neighbours K ...]``."""
+    """``python -m gnn_rl_nav.apps.bench_refine [--seed S] [--samples N] [--neighbours K ...]``."""
     import argparse
 
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
