@@ -85,7 +85,9 @@ def test_colcon_build__installs_navigator_under_lib_and_it_runs(ros, tmp_path,
         assert status.last()['state'] == 'idle'
         assert status.last()['robot'] == 'tb3_9'
         if shipped:
-            assert status.last()['policy'] == str(share / 'policies' / SHIPPED_POLICY.name)
+            # the file it runs: the exported actor installed beside the shipped checkpoint
+            assert status.last()['policy'] == str(
+                share / 'policies' / SHIPPED_POLICY.with_suffix('.onnx').name)
     finally:
         proc.send_signal(2)
         out, _ = proc.communicate(timeout=20)

@@ -102,6 +102,15 @@ def test_health__window_gives_increments_between_snapshots():
     assert restarted.ticks == 5 and restarted.duration_s == pytest.approx(0.5)
 
 
+def test_health__window_spans_at_least_a_second_so_a_10_hz_loop_reads_10_hz():
+    # Snapshots every 0.25 s of a loop ticking at exactly 10 Hz (2 or 3 ticks between two).
+    window = HealthWindow(HealthCounters(stamp=0.0, ticks=0))
+    rates = [window.update(HealthCounters(stamp=0.25 * k, ticks=int(2.5 * k + 0.5)))
+             .tick_rate_hz for k in range(1, 20)]
+    assert all(r == pytest.approx(10.0, abs=0.6) for r in rates[4:]), rates
+    assert window.update(HealthCounters(stamp=5.25, ticks=53)).duration_s == pytest.approx(1.0)
+
+
 def test_health__routine_fleet_filter_refusals_are_not_rejects():
     # The own echo, two states of one robot back to back and far robots: the filter at work.
     assert fleet_rejects({'own_name': 459, 'rate': 22, 'far': 3}) == 0  # seen over DDS

@@ -23,6 +23,7 @@ Pure Python: no ROS, no torch.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 import enum
@@ -112,19 +113,35 @@ class WindowStats:
 
 
 class HealthWindow:
-    """Rates between consecutive :class:`HealthCounters` snapshots."""
+    """
+    Rates over the last ``min_window_s`` or more of :class:`HealthCounters` snapshots.
 
-    def __init__(self, start: HealthCounters) -> None:
-        self._previous = start
+    The window reaches back to the newest snapshot at least ``min_window_s`` old (the oldest
+    one while there is none that old): a rate from two snapshots 0.25 s apart counts 2 or 3
+    ticks of a 10 Hz loop, 8 or 12 Hz, and would call a healthy loop slow.
+    """
+
+    COUNTERS = ('ticks', 'overruns', 'refine_failures', 'fleet_rejects', 'bad_messages')
+
+    def __init__(self, start: HealthCounters, min_window_s: float = 1.0) -> None:
+        self.min_window_s = min_window_s  # [s]
+        self._history: deque[HealthCounters] = deque([start])
 
     def update(self, now: HealthCounters) -> WindowStats:
         """
-        Return the increments since the previous snapshot and make ``now`` the previous one.
+        Return the increments over the window ending at ``now``, and keep ``now``.
 
-        Counters that went down (a restart of the counting) count from zero.
+        Counters that went down (a restart of the counting) count from zero, from the newest
+        snapshot on.
         """
-        prev = self._previous
-        self._previous = now
+        newest = self._history[-1]
+        if any(getattr(now, name) < getattr(newest, name) for name in self.COUNTERS):
+            self._history = deque([newest])
+        while len(self._history) > 1 and \
+                now.stamp - self._history[1].stamp >= self.min_window_s:
+            self._history.popleft()
+        prev = self._history[0]
+        self._history.append(now)
 
         def delta(name: str) -> int:
             a, b = getattr(prev, name), getattr(now, name)
