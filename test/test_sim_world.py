@@ -246,5 +246,7 @@ def test_sim__imports_without_rclpy(monkeypatch):
             monkeypatch.delitem(sys.modules, name)
     import importlib
 
-    for module in ('world', 'lidar', 'lidar_reference', 'scenarios', 'bench'):
+    for module in ('world', 'lidar', 'lidar_reference', 'scenarios', 'realism', 'fleet',
+                   'world_file'):
         importlib.import_module(f'gnn_rl_nav.sim.{module}')
+    importlib.import_module('gnn_rl_nav.apps.bench_sim')  # the simulator's benchmark, ROS-free
