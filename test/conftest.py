@@ -15,9 +15,33 @@ from pathlib import Path
 
 import pytest
 
+# On this project's VMs a halted vCPU wakes up late: with the machine idle, a navigator's
+# commands reached a test in bursts 0.6-0.75 s apart and the watchdog and replay tests failed;
+# with one core kept busy they passed (measured 2026-12-15 on test_ros_node's sensor-timeout
+# test). The DDS tests time the node, not the hypervisor, so while they run one nice-19
+# spinner keeps a vCPU awake (it yields to every other process). GNN_RL_NAV_NO_SPINNER=1
+# turns it off.
+SPINNER = 'import os\nos.nice(19)\nwhile True:\n    pass\n'
+
+
+@pytest.fixture(scope='session')
+def _awake_cpu():
+    if os.environ.get('GNN_RL_NAV_NO_SPINNER'):
+        yield
+        return
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, '-c', SPINNER])
+    try:
+        yield
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+
 
 @pytest.fixture
-def ros(tmp_path):
+def ros(tmp_path, _awake_cpu):
     """Give one test an isolated ROS domain (see ``ros_helpers.Ros``)."""
     from ros_helpers import isolated_domain, Ros
 
