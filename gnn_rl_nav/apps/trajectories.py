@@ -38,8 +38,8 @@ def plot(world: dict, method: str, history: list[WorldStatus], path: Path, title
     """
     import numpy as np
 
-    from gnn_rl_nav.eval.harness import EpisodeTrace
     from gnn_rl_nav.eval.plot import plot_episode_file
+    from gnn_rl_nav.eval.trace import EpisodeTrace
 
     n = len(world['robots'])
     start = np.array([r['start'] for r in world['robots']], dtype=float).reshape(n, 3)

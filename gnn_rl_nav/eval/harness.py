@@ -32,15 +32,16 @@ per-robot time is the call's wall-clock time divided by the active robots of tha
 (``decision_ms_basis: batched-per-robot`` in the JSON: amortised over the batch, far below the
 latency of one robot alone, which ``gnn-rl-nav bench latency`` measures). One sample per call;
 p50 and p99 are over the calls.
+
+Around this module: :mod:`gnn_rl_nav.eval.output` formats and saves a result (the table, the
+JSON), :mod:`gnn_rl_nav.eval.trace` holds an episode's :class:`EpisodeTrace` for the figures.
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
 import hashlib
 import importlib.util
-import json
 import math
 from pathlib import Path
 import sys
@@ -53,6 +54,8 @@ from gnn_rl_nav.core.navigator import DEFAULT_REFINE_SOLVER, REFINE_SOLVERS
 from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.eval.baselines import BASELINES, make_baseline
 from gnn_rl_nav.eval.metrics import compute_metrics
+from gnn_rl_nav.eval.output import format_table, save_json
+from gnn_rl_nav.eval.trace import EpisodeTrace
 from gnn_rl_nav.sim.realism import KNOBS, load_realism, profile_label, PROFILES, RealismSettings
 from gnn_rl_nav.sim.scenarios import make_scenario, SCENARIOS
 from gnn_rl_nav.sim.world import ACTIVE, COLLIDED, REACHED
@@ -65,25 +68,6 @@ PIPELINE_METHODS = ALL_METHODS[:3]
 
 class UsageError(ValueError):
     """A user mistake on the command line (a ValueError: the CLI prints one line, exit 2)."""
-
-
-@dataclass
-class EpisodeTrace:
-    """One episode's map and trajectories, for the figures (see :mod:`gnn_rl_nav.eval.plot`)."""
-
-    scenario: str
-    method: str
-    robots: int
-    episode: int  # index within the evaluation
-    map_size: np.ndarray  # (2,) width, height [m]
-    circles: np.ndarray  # (C, 3) x, y, r [m] (real obstacles only)
-    boxes: np.ndarray  # (K, 4) xmin, ymin, xmax, ymax [m]
-    start: np.ndarray  # (N, 3) x, y [m], yaw [rad]
-    goal: np.ndarray  # (N, 2) [m]
-    positions: np.ndarray  # (T+1, N, 2) [m], the start first
-    status: np.ndarray  # (N,) final status codes
-    goal_tolerance: float  # [m]
-    robot_radius: float  # [m]
 
 
 class NavigatorController:
@@ -458,73 +442,6 @@ def arena_metrics(cat: dict[str, torch.Tensor], rough_sum: float, rough_count: i
         'closest_obstacle_m': float(gap_o.amin(1).mean()),
         'near_miss_share': float(near.double().mean()),
     }
-
-
-# ---------------------------------------------------------------------------- output
-def _pct(x) -> str:
-    return '-' if x is None or (isinstance(x, float) and math.isnan(x)) else f'{100 * x:.2f}'
-
-
-def _num(x, fmt: str) -> str:
-    return '-' if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, fmt)
-
-
-TABLE_COLUMNS = (
-    'Method', 'Success Rate (%) (collision)', 'Average Trajectory Length (m)',
-    'Average Time Step', 'Average Time Cost (ms/decision)', 'Timeout (%)',
-    'Episode Success (%)', 'Extra Distance (%)', 'Decision p50 / p99 (ms)',
-)
-
-
-def table_row(r: dict) -> list[str]:
-    """One result as the cells of :data:`TABLE_COLUMNS`."""
-    return [
-        r['method'],
-        f'{_pct(r["success_rate"])} ({_pct(r["collision_rate"])})',
-        _num(r['avg_trajectory_length_m'], '.3f'),
-        _num(r['avg_time_steps'], '.1f'),
-        _num(r['decision_ms_mean'], '.3f'),
-        _pct(r['timeout_rate']),
-        _pct(r['episode_success_rate']),
-        _pct(r['extra_distance_ratio']),
-        f'{_num(r["decision_ms_p50"], ".3f")} / {_num(r["decision_ms_p99"], ".3f")}',
-    ]
-
-
-def format_table(results: list[dict]) -> str:
-    """Plain-text table in the paper's column order, then the other metrics."""
-    rows = [list(TABLE_COLUMNS)] + [table_row(r) for r in results]
-    widths = [max(len(row[i]) for row in rows) for i in range(len(TABLE_COLUMNS))]
-    lines = ['  '.join(cell.ljust(w) for cell, w in zip(row, widths, strict=True)).rstrip()
-             for row in rows]
-    lines.insert(1, '  '.join('-' * w for w in widths))
-    return '\n'.join(lines)
-
-
-def _jsonable(value):
-    if isinstance(value, float):
-        return None if math.isnan(value) or math.isinf(value) else value
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        return _jsonable(value.item())
-    return value
-
-
-def to_json(result: dict) -> str:
-    """Serialise a result as JSON (trajectories left out, NaN written as null)."""
-    data = {k: v for k, v in result.items() if k != 'trajectories'}
-    return json.dumps(_jsonable(data), indent=2, allow_nan=False) + '\n'
-
-
-def save_json(result: dict, path: str | Path) -> Path:
-    """Write :func:`to_json` to ``path`` (parent folders created)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(to_json(result), encoding='utf-8')
-    return path
 
 
 class _Parser(argparse.ArgumentParser):

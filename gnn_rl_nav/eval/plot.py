@@ -1,5 +1,5 @@
 """
-Trajectory figures like Figs. 6-8 of the paper, from harness ``EpisodeTrace`` records.
+Trajectory figures like Figs. 6-8 of the paper, from ``EpisodeTrace`` records.
 
 Each panel shows the map (walls, circle and box obstacles in grey), every robot's start (a
 filled square), its goal (a shaded circle in the robot's colour: the arrival tolerance, drawn
@@ -30,7 +30,7 @@ def draw_episode(ax, trace, title: str | None = None) -> None:
     Draw one episode on a matplotlib axis.
 
     :param ax: the axis.
-    :param trace: an :class:`~gnn_rl_nav.eval.harness.EpisodeTrace`.
+    :param trace: an :class:`~gnn_rl_nav.eval.trace.EpisodeTrace`.
     :param title: panel title (default: method, scenario, robots and outcome).
     """
     from matplotlib.patches import Circle, Rectangle

@@ -32,15 +32,15 @@ import numpy as np
 
 from gnn_rl_nav.eval.harness import (
     DEFAULT_REFINE_SOLVER,
-    EpisodeTrace,
     file_sha256,
     REFINE_SOLVERS,
     repo_relative,
     resolve_policy,
     run_eval,
-    save_json,
     UsageError,
 )
+from gnn_rl_nav.eval.output import save_json
+from gnn_rl_nav.eval.trace import EpisodeTrace
 from gnn_rl_nav.sim.realism import load_realism
 
 PIPELINE = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
