@@ -8,6 +8,8 @@ Checks on goals and odometry that a robot's navigator applies before it drives.
 * :class:`OdometryCheck`: odometry that moves farther or turns faster between two messages
   than the robot can (its speed limits, with slack for noise) is a jump: the navigator stops
   until odometry comes back within reach of the last pose it trusted.
+* :func:`heading_command`: the turn in place to a goal's heading once the robot is there
+  (``align_goal_heading``).
 
 Poses are ``(x [m], y [m], yaw [rad])``; times [s] on one monotonic clock. Standard library only.
 """
@@ -106,3 +108,22 @@ class OdometryCheck:
                            f'robot does at most {lim.max_lin_vel:g} m/s, {lim.max_ang_vel:g} '
                            'rad/s): stopped until odometry is back near the last trusted pose')
         return self.jumped
+
+
+def heading_command(yaw: float, goal_yaw: float, tolerance: float, max_ang_vel: float,
+                    gain: float = 1.5, min_ang_vel: float = 0.3) -> float | None:
+    """
+    Turn rate that turns the robot in place to the goal's heading, or None once it is there.
+
+    :param yaw: the robot's heading, ``goal_yaw``: the goal's, in one frame [rad];
+        ``tolerance``: heading error [rad] that counts as aligned; ``max_ang_vel``: the turn
+        rate limit [rad/s].
+    :return: w [rad/s]: ``gain`` x the heading error [1/s], at least ``min_ang_vel`` (so the
+        last degrees do not take forever) and at most ``max_ang_vel``; None when the error is
+        within ``tolerance``.
+    """
+    error = math.remainder(goal_yaw - yaw, 2.0 * math.pi)
+    if abs(error) <= tolerance:
+        return None
+    rate = min(max(gain * abs(error), min(min_ang_vel, max_ang_vel)), max_ang_vel)
+    return math.copysign(rate, error)

@@ -151,6 +151,19 @@ def goal_to_world(msg: PoseStamped, world_frame: str) -> tuple[float, float]:
     return (p.x, p.y)
 
 
+def goal_heading(msg: PoseStamped) -> float | None:
+    """
+    Return the goal's heading [rad] in the world frame, or None when its orientation is unset.
+
+    An all-zero quaternion (what a script that fills only the position sends) is "no heading";
+    a non-finite one too. RViz's "2D Goal Pose" always sets one.
+    """
+    try:
+        return yaw_from_quaternion(msg.pose.orientation)
+    except ValueError:
+        return None
+
+
 def twist_msg(v: float, w: float, stamped: bool, stamp: Time | None = None,
               frame_id: str = 'base_footprint') -> Twist | TwistStamped:
     """(v [m/s], w [rad/s]) -> ``TwistStamped`` (``stamped``) or plain ``Twist``."""

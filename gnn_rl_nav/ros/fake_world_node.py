@@ -24,6 +24,11 @@ it hit, and ``done`` once every robot with a goal has arrived (within ``goal_tol
 commanded to stop) or collided. A collided robot stops and stays where it is (Eq. 6 of the
 paper, as in training).
 
+Simulated time: with ``publish_clock`` the world keeps its own clock, starting at 0, publishes it
+on ``/clock`` every physics step and stamps everything with it (the navigators then run with
+``use_sim_time``); ``time_scale`` runs that clock at a factor of real time (0.3: a slow
+simulator, 2.0: twice as fast), as a Gazebo with its real-time factor does.
+
 Parameters: :data:`PARAMETERS` (the names of the single-table node before the split, without
 their ``sim:`` prefix in the descriptions; ``cmd_timeout_s`` now defaults to 0.5 s, it was 0).
 """
@@ -35,12 +40,14 @@ from dataclasses import dataclass
 import math
 import time
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
@@ -50,6 +57,7 @@ from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fake_common import FakeRobotNode
 from gnn_rl_nav.ros.params import ParamSpec
 from gnn_rl_nav.ros.qos import (
+    CLOCK_QOS,
     CMD_QOS,
     GOAL_LATCHED_QOS,
     GOAL_VOLATILE_QOS,
@@ -95,6 +103,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'a robot within this of its goal [m] and told to stop has arrived', 0.01, 5.0),
     ParamSpec('world_frame', 'map', 'frame of the goals and of the world poses'),
     ParamSpec('status_topic', STATUS_TOPIC, 'topic of the world status (JSON)'),
+    ParamSpec('publish_clock', False,
+              'run on a simulated clock from 0 and publish it on /clock (for use_sim_time)'),
+    ParamSpec('time_scale', 1.0,
+              'speed of the simulated clock against real time [-] (needs publish_clock)',
+              0.05, 10.0),
 )
 LIVE = ('send_goals',)  # the parameters that may change while running
 
@@ -119,6 +132,8 @@ class SimSettings:
     goal_tolerance: float  # [m]
     world_frame: str
     status_topic: str
+    publish_clock: bool = False
+    time_scale: float = 1.0  # [-] simulated seconds per real second
 
 
 def sim_settings(values: dict) -> SimSettings:
@@ -131,6 +146,12 @@ def sim_settings(values: dict) -> SimSettings:
                  'goal_tolerance'):
         if not (math.isfinite(values[name]) and values[name] > 0):
             raise ValueError(f'{name} must be > 0, got {values[name]}')
+    scale = float(values['time_scale'])
+    if not (math.isfinite(scale) and scale > 0):
+        raise ValueError(f'time_scale must be > 0, got {scale}')
+    if scale != 1.0 and not values['publish_clock']:
+        raise ValueError(f'time_scale {scale:g} needs publish_clock:=true (the navigators '
+                         'must follow the simulated clock)')
     if values['scan_beams'] < 8:
         raise ValueError(f"scan_beams must be >= 8, got {values['scan_beams']}")
     return SimSettings(
@@ -144,7 +165,8 @@ def sim_settings(values: dict) -> SimSettings:
         physics_rate_hz=float(values['physics_rate_hz']),
         status_rate_hz=float(values['status_rate_hz']), send_goals=bool(values['send_goals']),
         goal_tolerance=float(values['goal_tolerance']),
-        world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'])
+        world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'],
+        publish_clock=bool(values['publish_clock']), time_scale=scale)
 
 
 def odom_pose(start: tuple[float, float, float], pose) -> tuple[float, float, float]:
@@ -204,7 +226,12 @@ class SimEngine:
                                   dt=1.0 / s.physics_rate_hz, seed=0)
         self.robots = [Robot(n, st, g) for n, st, g in
                        zip(spec.names, spec.starts, spec.goals, strict=True)]
-        self.t0 = time.monotonic()
+        # The world's clock [s]: the steady one, or a simulated one from 0 (publish_clock).
+        self._wall_last = time.monotonic()
+        self._sim_t = 0.0
+        self._clock_pub = node.create_publisher(ClockMsg, '/clock', CLOCK_QOS) \
+            if s.publish_clock else None
+        self.t0 = self.now()
         self._last = self.t0
         self._step_count = 0
         self.goals_sent_t: float | None = None
@@ -236,7 +263,7 @@ class SimEngine:
             r.scan_msg = self._scan_template(r.name)
         self._status_pub = node.create_publisher(String, s.status_topic, STATUS_QOS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        node.create_timer(physics_period, self._step, clock=steady)
+        node.create_timer(physics_period / s.time_scale, self._step, clock=steady)
         node.create_timer(1.0 / s.status_rate_hz, self._publish_status, clock=steady)
         node.add_on_set_parameters_callback(self._on_set_parameters)
         node.get_logger().info(
@@ -257,7 +284,7 @@ class SimEngine:
             self.node.get_logger().warning(f'{robot.name}: non-finite cmd_vel ignored',
                                            throttle_duration_sec=5.0)
             return
-        robot.cmd, robot.cmd_time = (v, w), time.monotonic()
+        robot.cmd, robot.cmd_time = (v, w), self.now()
 
     def _on_goal(self, robot: Robot, msg: PoseStamped) -> None:
         goal = (float(msg.pose.position.x), float(msg.pose.position.y))
@@ -268,7 +295,7 @@ class SimEngine:
                 f'{self.s.world_frame!r}, or not finite)', throttle_duration_sec=5.0)
             return
         if self.goals_sent_t is None:  # goals from elsewhere (RViz, a script) start the run too
-            self.goals_sent_t = time.monotonic() - self.t0
+            self.goals_sent_t = self.now() - self.t0
         if robot.goal == goal:
             return
         robot.goal = goal
@@ -288,7 +315,7 @@ class SimEngine:
 
     def send_goals(self) -> None:
         """Publish every robot's goal (latched) and start the run's clock."""
-        stamp = self.node.get_clock().now().to_msg()
+        stamp = self.stamp()
         for r in self.robots:
             if r.goal is None:
                 continue
@@ -300,15 +327,36 @@ class SimEngine:
             r.goal_pub.publish(msg)
             if r.state == 'reached':
                 r.state, r.reached_t = 'active', None
-        self.goals_sent_t = time.monotonic() - self.t0
+        self.goals_sent_t = self.now() - self.t0
         self._events.append('goals sent')
         self.node.get_logger().info(f'goals sent at t = {self.goals_sent_t:.2f} s')
         self._publish_status()
 
+    # -- the world's clock ---------------------------------------------------------------------
+    def now(self) -> float:
+        """Return the world's time [s]: steady, or simulated (``publish_clock``)."""
+        return self._sim_t if self._clock_pub is not None else time.monotonic()
+
+    def stamp(self) -> Time:
+        """Return a header stamp of the world's time (without publish_clock: the node's)."""
+        if self._clock_pub is None:
+            return self.node.get_clock().now().to_msg()
+        sec, nsec = divmod(int(round(self._sim_t * 1e9)), 1_000_000_000)
+        return Time(sec=sec, nanosec=nsec)
+
+    def _advance_clock(self) -> None:
+        """Move the simulated clock on by the real time since the last step x time_scale."""
+        wall = time.monotonic()
+        if self._clock_pub is not None:
+            self._sim_t += min((wall - self._wall_last) * self.s.time_scale, MAX_STEP_S)
+            self._clock_pub.publish(ClockMsg(clock=self.stamp()))
+        self._wall_last = wall
+
     # -- physics -------------------------------------------------------------------------------
     def _step(self) -> None:
         torch = self._torch
-        now = time.monotonic()
+        self._advance_clock()
+        now = self.now()
         dt = min(now - self._last, MAX_STEP_S)
         self._last = now
         if dt <= 0:
@@ -382,7 +430,7 @@ class SimEngine:
         for i, r in enumerate(self.robots):
             if now < r.next_odom:
                 continue
-            stamp = stamp or self.node.get_clock().now().to_msg()
+            stamp = stamp or self.stamp()
             x, y, yaw = odom_pose(r.start, pose[i])
             msg = Odometry()
             msg.header.stamp = stamp
@@ -398,7 +446,7 @@ class SimEngine:
                if now >= r.next_scan and r.odom_step < self._step_count]
         if not due:
             return
-        stamp = stamp or self.node.get_clock().now().to_msg()
+        stamp = stamp or self.stamp()
         ranges = self.world.scan()[0].numpy().astype('float32')
         for i in due:
             r = self.robots[i]
@@ -427,7 +475,7 @@ class SimEngine:
                 cmd=[_r(v) for v in r.cmd]))
         with_goal = [r for r in self.robots if r.goal is not None]
         return WorldStatus(
-            world=self.world_spec.name, t=_r(time.monotonic() - self.t0, 3),
+            world=self.world_spec.name, t=_r(self.now() - self.t0, 3),
             goals_sent_t=None if self.goals_sent_t is None else _r(self.goals_sent_t, 3),
             robots=robots, reached=sum(r.state == 'reached' for r in self.robots),
             collided=sum(r.state == 'collided' for r in self.robots),

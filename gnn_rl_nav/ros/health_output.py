@@ -11,7 +11,8 @@ here runs in the control tick; a view that cannot be built is logged (throttled)
 Topics: ``/diagnostics`` (absolute, ``diagnostic_msgs/DiagnosticArray``, reliable depth 10:
 what the diagnostic aggregator and rqt_robot_monitor read) and ``navigator/markers``
 (relative, ``visualization_msgs/MarkerArray``, reliable depth 1). Timers run on the steady
-clock, as the control loop's, so diagnostics keep coming while ``/clock`` stands still.
+clock, so diagnostics keep coming while ``/clock`` stands still (and can say so); the counters'
+rates are per second of the node's time (``now``: the simulated one under ``use_sim_time``).
 """
 
 from __future__ import annotations
@@ -57,14 +58,14 @@ class NavigatorView(NamedTuple):
 
     robot: str
     world_frame: str
-    state: str  # idle / navigating / reached / stopped
+    state: str  # idle / navigating / reached / stopped / paused / inactive / ...
     reason: str
     scan_age_s: float | None  # [s]; None: no valid scan yet
     odom_age_s: float | None  # [s]; None: no valid odometry yet
     pose: tuple[float, float, float] | None  # [m, m, rad]
     goal: tuple[float, float] | None  # [m]
     neighbours: Sequence[tuple[str, tuple[float, float]]]  # (name, (x, y) [m])
-    counters: HealthCounters  # totals, stamped time.monotonic() [s]
+    counters: HealthCounters  # totals, stamped on the node's time [s]
     tick_ms: float  # [ms]
     tick_ms_max: float  # [ms]
     control_rate_hz: float  # [Hz] target
@@ -87,8 +88,10 @@ class HealthOutput:
     """
 
     def __init__(self, node: Node, view: Callable[[], NavigatorView],
-                 pose_input: PoseInput | None = None) -> None:
+                 pose_input: PoseInput | None = None,
+                 now: Callable[[], float] = time.monotonic) -> None:
         self._node = node
+        self._now = now
         self._view = view
         self._pose_input = pose_input
         for spec in OUTPUT_PARAMETERS:
@@ -112,8 +115,8 @@ class HealthOutput:
             node.create_timer(1.0 / rate, self.publish_markers, clock=steady)
 
     def now(self) -> float:
-        """Return ``time.monotonic()`` [s], the clock of the view's ages and counters."""
-        return time.monotonic()
+        """Return the node's time [s] (``now``), the clock of the view's ages and counters."""
+        return self._now()
 
     def summary(self, view: NavigatorView) -> tuple[HealthSummary, HealthThresholds]:
         """Turn a view into the health summary and the thresholds to judge it by."""

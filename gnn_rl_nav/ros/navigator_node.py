@@ -39,15 +39,27 @@ the own scan). Refused goals, goals beyond ``max_goal_distance`` and no progress
 ``stuck_timeout_s`` cancel the goal and stop the robot. Start-up refuses unknown parameters,
 params files without an entry for this node, YAML errors and bad remaps with one line (exit 2).
 SIGINT / SIGTERM send zero and exit within a second. Bad messages are counted and logged
-(throttled), never raised. Timers run on the steady clock.
+(throttled), never raised.
+
+Lifecycle (a managed node, ``ros2 lifecycle set``): ``autostart`` (default true) configures and
+activates at start, as ``ros2 run`` always did; with ``autostart:=false`` the node waits
+unconfigured. Configure loads the policy (a bad file fails the transition, naming it), activate
+lets it drive, deactivate stops it (zero at once; goals are kept), cleanup drops the policy,
+shutdown stops it and exits. While not active it sends no motion, only zeros, and keeps
+publishing its status and its state on ``/fleet/states`` (it is still an obstacle to the
+others). Operator controls (:mod:`gnn_rl_nav.ros.operator_controls`): ``navigator/cancel``,
+``navigator/pause`` / ``resume`` and the latched fleet-wide ``/fleet/stop``. With
+``align_goal_heading`` the robot turns in place to the goal's heading when it is there.
+
+Time: every time and timeout is on the node's clock: the steady clock, or the simulated one
+under ``use_sim_time`` (then the control timer follows ``/clock``; the watchdog stays on the
+steady clock and stops the robot when ``/clock`` stands still for ``CLOCK_STALL_S``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
 import math
 import os
-from pathlib import Path
 import signal
 import sys
 import threading
@@ -64,31 +76,25 @@ from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
 from gnn_rl_nav.core.command_gate import CommandGate, reading_time
 from gnn_rl_nav.core.fleet_filter import phantom_mask
-from gnn_rl_nav.core.goal_check import check_goal, OdometryCheck, OdometryLimits, ProgressMonitor
+from gnn_rl_nav.core.goal_check import (
+    check_goal,
+    heading_command,
+    OdometryCheck,
+    OdometryLimits,
+    ProgressMonitor,
+)
 from gnn_rl_nav.core.health import fleet_rejects, HealthCounters
 from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
-from gnn_rl_nav.core.runtime import (
-    build_observation,
-    load_navigator,
-    OnnxNavigator,
-    TorchNavigator,
-    warm_up,
-)
+from gnn_rl_nav.core.runtime import build_observation
 from gnn_rl_nav.core.scan_memory import ScanMemory
-from gnn_rl_nav.core.settings import (
-    AT_GOAL,
-    default_policy_file,
-    INVALID_INPUT,
-    PolicyFileError,
-    REFINE_FAILED_STOP,
-)
+from gnn_rl_nav.core.settings import AT_GOAL, INVALID_INPUT, PolicyFileError, REFINE_FAILED_STOP
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fleet_reader import FleetReader
@@ -100,6 +106,12 @@ from gnn_rl_nav.ros.navigator_params import (  # noqa: F401 - the names users of
     read_only_refusal,
     settings_from_values,
 )
+from gnn_rl_nav.ros.navigator_pipeline import (  # noqa: F401 - resolve_policy_file: see below
+    build_pipeline,
+    Pipeline,
+    resolve_policy_file,
+)
+from gnn_rl_nav.ros.operator_controls import OperatorControls
 from gnn_rl_nav.ros.params import check_command_line, describe, unknown_parameter_error
 from gnn_rl_nav.ros.pose_input import POSE_PARAMETER_NAMES, PoseInput
 from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module import
@@ -116,7 +128,11 @@ NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
 
-WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often
+WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often (steady clock)
+CLOCK_STALL_S = 1.0  # [s] of steady time without /clock moving: held (use_sim_time)
+# [s] after start the robot does not move until a latched /fleet/stop had time to arrive
+# (discovery of its writer); a stop message received meanwhile holds it at once.
+FLEET_STOP_LISTEN_S = 1.0
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
 SHUTDOWN_ACK_S = 0.3  # [s] longest wait for the base to acknowledge the last zero
@@ -128,57 +144,6 @@ BUSY_TICK_ENV = 'GNN_RL_NAV_TEST_BUSY_TICK_S'
 
 class ConfigError(ValueError):
     """A configuration mistake found at start-up (one line, exit 2)."""
-
-
-def resolve_policy_file(policy: str, method: str) -> Path:
-    """
-    Return the policy file a setting names: the given path, or the shipped one.
-
-    :raises PolicyFileError: when the shipped policy cannot be found (the message names it).
-    """
-    if policy:
-        return Path(policy).expanduser()
-    from gnn_rl_nav.resources import policy_path
-
-    name = default_policy_file(method)
-    try:
-        return policy_path(name)
-    except FileNotFoundError as exc:
-        raise PolicyFileError(f'shipped policy file {name} not found: {exc}') from exc
-
-
-@dataclass(frozen=True)
-class Pipeline:
-    """What a tick uses, swapped as one object when a parameter change is accepted."""
-
-    settings: NodeSettings
-    policy_file: Path
-    spec: ObservationSpec  # the policy's scan spec with the node's K and comm radius
-    navigator: OnnxNavigator | TorchNavigator  # numpy in, numpy out (core.runtime)
-
-
-def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> Pipeline:
-    """
-    Load (or reuse) the policy and build the core objects for ``settings``.
-
-    :raises PolicyFileError: a missing or unusable policy file (the message names the file).
-    :raises ValueError: settings the core refuses.
-    """
-    path = resolve_policy_file(settings.policy, settings.navigator.method)
-    same = current is not None and current.settings.inference == settings.inference and \
-        resolve_policy_file(current.settings.policy, current.settings.navigator.method) == path
-    if same:
-        navigator, used = current.navigator.with_settings(settings.navigator), current.policy_file
-    else:
-        navigator, used = load_navigator(path, settings.navigator, settings.inference)
-        if navigator.backend == 'torch':
-            import torch
-
-            torch.set_num_threads(1)  # B = 1: threads cost more than they bring
-    spec = replace(navigator.policy.config.obs, comm_radius=settings.comm_radius,
-                   max_neighbours=settings.max_neighbours)
-    warm_up(navigator, spec)  # kernels and solver now, not in the first tick; settings checked
-    return Pipeline(settings, used, spec, navigator)
 
 
 def _num(x: float | None, digits: int = 3) -> float | None:
@@ -201,7 +166,7 @@ def _busy(seconds: float) -> None:
         pass
 
 
-class NavigatorNode(Node):
+class NavigatorNode(LifecycleNode):
     """One robot's navigator (see the module docstring)."""
 
     def __init__(self) -> None:
@@ -216,29 +181,38 @@ class NavigatorNode(Node):
         # robot_name '' = the namespace without '/' (the node's name when there is none).
         self._default_name = self.get_namespace().strip('/') or self.get_name()
         settings = settings_from_values(self._parameter_values(), self._default_name)
-        self._pipe = build_pipeline(settings)
+        self._settings = settings
+        self._pipe: Pipeline | None = None  # built by configure, dropped by cleanup
+        self._configure_error: Exception | None = None
+        self._lifecycle = 'unconfigured'  # unconfigured | inactive | active | finalized
+        self.shutdown_requested = threading.Event()  # the lifecycle shutdown transition ran
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._clock_seen = (-1, time.monotonic())  # (ROS time [ns], when it last moved [s])
         self._busy_s = float(os.environ.get(BUSY_TICK_ENV, '0') or 0)
 
-        # State written by callbacks and read by the tick, under _lock. Times: time.monotonic().
+        # State written by callbacks and read by the tick, under _lock; times on self._now().
         self._lock = threading.RLock()
-        self._scans = ScanStack(self._pipe.spec)
-        self._memory = ScanMemory(self._pipe.spec, settings.memory)
+        self._scans: ScanStack | None = None  # with the pipeline (its spec)
+        self._memory: ScanMemory | None = None
         self._scan_stamp: float | None = None
         self._odom: tuple[conv.Pose2D, tuple[float, float]] | None = None
         self._odom_check = OdometryCheck(OdometryLimits(settings.robot.max_lin_vel,
                                                         settings.robot.max_ang_vel))
         self._goal: tuple[float, float] | None = None
+        self._goal_yaw: float | None = None  # [rad] the goal's heading, if it has one
         self._goal_key: tuple | None = None
         self._goal_key_time = -math.inf
         self._reached: tuple[float, float] | None = None
-        self._ended = ''  # why the last goal ended without arrival (refused, stuck)
+        self._ended = ''  # why the last goal ended without arrival (refused, stuck, cancelled)
         self._ended_state = ''
+        self._paused = False
+        self._fleet_stopped = False
         self._progress = ProgressMonitor(settings.stuck_timeout_s, settings.stuck_progress_m)
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
         self._refine_failures = 0
-        self._view = ('idle', 'no goal', [])  # state, reason, neighbours of the last tick
+        self._view = ('unconfigured', 'not configured yet', [])  # state, reason, neighbours
         self._last_paths = (None, None)  # the last decision's policy and refined paths
         self._tick_ms = 0.0
         self._tick_ms_max = 0.0
@@ -249,6 +223,7 @@ class NavigatorNode(Node):
             TwistStamped if settings.cmd_vel_stamped else Twist, 'cmd_vel', CMD_QOS)
         self._gate = CommandGate(self._send_cmd, settings.robot.max_lin_vel,
                                  settings.robot.max_ang_vel, settings.sensor_timeout_s)
+        self._gate.hold('lifecycle', 'unconfigured: configure and activate to drive')
         self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS)
         self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
@@ -272,23 +247,123 @@ class NavigatorNode(Node):
         # /fleet/states bypasses the executor (see gnn_rl_nav.ros.fleet_reader).
         self._fleet = FleetReader(self, FLEET_TOPIC, settings.robot_name, settings.fleet,
                                   lambda exc: self._bad_message('fleet', exc))
+        # cancel / pause / resume and /fleet/stop (ros/operator_controls.py).
+        OperatorControls(self, self, callback_group=sensor_group)
+        self._listen_until = time.monotonic() + FLEET_STOP_LISTEN_S
+        self._gate.hold('fleet_stop_listen', 'listening for a latched /fleet/stop')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = self.create_timer(settings.period, self._on_timer, clock=steady,
+        tick_clock = self.get_clock() if self._sim_time else steady
+        self._timer = self.create_timer(settings.period, self._on_timer, clock=tick_clock,
                                         callback_group=tick_group)
         self._scan_ready = self.create_guard_condition(self._on_scan_ready,
                                                        callback_group=tick_group)
+        # The watchdog on the steady clock whatever the node's: it must run when /clock stops.
         self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady,
                           callback_group=watchdog_group)
         # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py);
         # before the node's parameter callback: declaring a parameter runs it.
-        self._health = HealthOutput(self, self._operator_view, self._pose_input)
+        self._health = HealthOutput(self, self._operator_view, self._pose_input, now=self._now)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(
-            f'{settings.robot_name}: {settings.navigator.method} with policy '
-            f'{self._pipe.policy_file}, {settings.robot_model} limits '
+            f'{settings.robot_name}: {settings.navigator.method}, {settings.robot_model} limits '
             f'{settings.robot.max_lin_vel:g} m/s {settings.robot.max_ang_vel:g} rad/s, '
             f'{settings.control_rate_hz:g} Hz, initial_pose {list(settings.initial_pose)} in '
-            f'{settings.world_frame!r}')
+            f"{settings.world_frame!r}{', sim time' if self._sim_time else ''}")
+        if settings.autostart:
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise self._configure_error or ConfigError('configure failed')
+            self.trigger_activate()
+
+    def _now(self) -> float:
+        """Return the node's time [s]: the steady clock, or the ROS (simulated) one (sim time)."""
+        if self._sim_time:
+            return self.get_clock().now().nanoseconds * 1e-9
+        return time.monotonic()
+
+    # -- lifecycle --------------------------------------------------------------------------
+    def _set_lifecycle(self, label: str) -> None:
+        self._lifecycle = label
+        self.get_logger().info(f'lifecycle: {label}')
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Load the policy and build the pipeline; a bad policy file fails (named in the log)."""
+        try:
+            pipe = build_pipeline(self._settings)
+        except (PolicyFileError, ValueError) as exc:  # PolicyFileError is a ValueError too
+            self._configure_error = exc
+            self.get_logger().error(f'configure failed: {exc}')
+            return TransitionCallbackReturn.FAILURE
+        with self._lock:
+            self._pipe = pipe
+            self._scans = ScanStack(pipe.spec)
+            self._memory = ScanMemory(pipe.spec, pipe.settings.memory)
+        self._gate.hold('lifecycle', 'inactive: activate to drive')
+        self.get_logger().info(f'policy {pipe.policy_file} ({pipe.navigator.backend})')
+        self._set_lifecycle('inactive')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        with self._lock:
+            self._progress.reset(self._now())
+        self._gate.release('lifecycle')
+        self._set_lifecycle('active')
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._gate.hold('lifecycle', 'inactive: activate to drive')
+        self._gate.stop()
+        self._set_lifecycle('inactive')
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._gate.hold('lifecycle', 'unconfigured: configure and activate to drive')
+        with self._lock:
+            self._pipe = self._scans = self._memory = None
+        self._set_lifecycle('unconfigured')
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self.stop_robot()
+        self._set_lifecycle('finalized')
+        self.shutdown_requested.set()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._gate.hold('lifecycle', 'lifecycle error: configure again')
+        self._gate.stop()
+        return TransitionCallbackReturn.SUCCESS
+
+    # -- operator controls (ros/operator_controls.py) ---------------------------------------
+    def cancel_goal(self, reason: str) -> tuple[bool, str]:
+        with self._lock:
+            had = self._goal is not None
+        if not had:
+            return False, 'no goal to cancel'
+        self._end_goal('idle', reason)
+        return True, reason
+
+    def set_paused(self, paused: bool, reason: str) -> tuple[bool, str]:
+        if paused == self._paused:
+            return False, 'already paused' if paused else 'not paused'
+        self._paused = paused
+        if paused:
+            self._gate.hold('pause', reason)
+            self._gate.stop()
+        else:
+            self._gate.release('pause')
+        self.get_logger().info(reason)
+        return True, reason
+
+    def set_fleet_stop(self, stop: bool, reason: str) -> tuple[bool, str]:
+        if stop:
+            self._gate.hold('fleet_stop', reason)
+            self._gate.stop()
+        else:
+            self._gate.release('fleet_stop')
+        if stop != self._fleet_stopped:
+            self._fleet_stopped = stop
+            self.get_logger().warning(reason if stop else f'{reason} released')
+        return True, reason
 
     # -- parameters -------------------------------------------------------------------------
     def _parameter_values(self, changes=()) -> dict:
@@ -301,26 +376,31 @@ class NavigatorNode(Node):
         current = self._parameter_values()
         try:
             for p in params:
+                if p.name == 'use_sim_time' and bool(p.value) != self._sim_time:
+                    raise ValueError('use_sim_time is read-only while running (the timers and '
+                                     'timeouts run on one clock); restart the navigator')
                 if p.name in current and not _same(p.value, current[p.name]):
                     refusal = read_only_refusal(p.name)
                     if refusal:
                         raise ValueError(refusal)
             settings = settings_from_values(self._parameter_values(params), self._default_name)
-            pipe = build_pipeline(settings, self._pipe)
+            pipe = None if self._pipe is None else build_pipeline(settings, self._pipe)
         except (ValueError, PolicyFileError) as exc:  # PolicyFileError is a ValueError too
             self.get_logger().warning(f'refused parameter change: {exc}')
             return SetParametersResult(successful=False, reason=str(exc))
-        old = self._pipe.settings
+        old = self._settings
         with self._lock:
-            if (pipe.spec.beams, pipe.spec.frames) != (self._pipe.spec.beams,
-                                                       self._pipe.spec.frames):
-                self._scans = ScanStack(pipe.spec)
-                self._memory = ScanMemory(pipe.spec, settings.memory)
-                self._gate.invalidate('scan')
-            self._memory.settings = settings.memory
+            if pipe is not None:
+                if (pipe.spec.beams, pipe.spec.frames) != (self._pipe.spec.beams,
+                                                           self._pipe.spec.frames):
+                    self._scans = ScanStack(pipe.spec)
+                    self._memory = ScanMemory(pipe.spec, settings.memory)
+                    self._gate.invalidate('scan')
+                self._memory.settings = settings.memory
+                self._pipe = pipe
+            self._settings = settings
             self._progress.stuck_timeout_s = settings.stuck_timeout_s
             self._progress.progress_m = settings.stuck_progress_m
-            self._pipe = pipe
         self._fleet.set_settings(settings.fleet)
         self._gate.sensor_timeout_s = settings.sensor_timeout_s
         if settings.control_rate_hz != old.control_rate_hz:
@@ -340,18 +420,23 @@ class NavigatorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_scan(self, msg: LaserScan) -> None:
-        arrival = time.monotonic()
+        arrival = self._now()
         pipe = self._pipe
+        if pipe is None:
+            return  # unconfigured: the scan's beam count is not known yet
         try:
             beams = conv.scan_to_beams(msg, pipe.spec)
         except ValueError as exc:
             with self._lock:
-                self._scans.clear()  # invalid: the robot stops until a good scan
+                if self._scans is not None:
+                    self._scans.clear()  # invalid: the robot stops until a good scan
             self._gate.invalidate('scan')
             self._bad_message('scan', exc)
             return
         taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(msg.header.stamp))
         with self._lock:
+            if self._scans is None or self._memory is None:
+                return  # cleaned up meanwhile
             odom_pose = None if self._odom is None else self._odom[0]
             check = self._memory.observe(beams, odom_pose, taken)
             self._scans.push(beams)
@@ -365,7 +450,7 @@ class NavigatorNode(Node):
             self._scan_ready.trigger()
 
     def _on_odom(self, msg: Odometry) -> None:
-        arrival = time.monotonic()
+        arrival = self._now()
         try:
             pose, vel = conv.odom_to_pose_twist(msg)
         except ValueError as exc:
@@ -378,7 +463,8 @@ class NavigatorNode(Node):
         jumped = self._odom_check.update(pose, taken)
         if jumped:
             with self._lock:
-                self._memory.clear()  # its points were placed with the odometry now refused
+                if self._memory is not None:
+                    self._memory.clear()  # its points were placed with the odometry refused
             self._gate.hold('odom', jumped)
             return
         self._gate.release('odom')
@@ -387,21 +473,21 @@ class NavigatorNode(Node):
         self._pose_input.on_odom(msg.header.stamp, pose)
         self._gate.mark('odom', taken)
 
-    def _world_pose(self, settings: NodeSettings):
+    def _world_pose(self):
         with self._lock:
             odom = self._odom
         return None if odom is None else self._pose_input.world_pose()
 
     def _end_goal(self, state: str, reason: str) -> None:
-        """Cancel the goal and stop: a refused goal, a stuck robot."""
+        """Cancel the goal and stop: a refused goal, a stuck robot, the operator's cancel."""
         with self._lock:  # a tick about to send for the old goal checks it under this lock
-            self._goal, self._reached = None, None
+            self._goal, self._goal_yaw, self._reached = None, None, None
             self._ended_state, self._ended = state, reason
             self._gate.stop()
         self.get_logger().warning(f'{state}: {reason}')
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        s = self._pipe.settings
+        s = self._settings
         try:
             goal = conv.goal_to_world(msg, s.world_frame)
         except ValueError as exc:
@@ -409,16 +495,17 @@ class NavigatorNode(Node):
             self._end_goal('stopped', f'goal refused, previous goal cancelled: {exc}')
             return
         key = (msg.header.stamp.sec, msg.header.stamp.nanosec, goal)
-        now = time.monotonic()
+        now = self._now()
         if key == self._goal_key and now - self._goal_key_time < GOAL_DUPLICATE_S:
             return  # the same message through the other goal subscription
         self._goal_key, self._goal_key_time = key, now
-        why = check_goal(goal, self._world_pose(s), s.max_goal_distance)
+        why = check_goal(goal, self._world_pose(), s.max_goal_distance)
         if why:
             self._end_goal('stopped', f'goal refused, previous goal cancelled: {why}')
             return
         with self._lock:
             self._goal, self._reached, self._ended, self._ended_state = goal, None, '', ''
+            self._goal_yaw = conv.goal_heading(msg)
             self._progress.reset(now)
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
@@ -428,7 +515,7 @@ class NavigatorNode(Node):
 
     # -- the tick ---------------------------------------------------------------------------
     def _on_timer(self) -> None:
-        if time.monotonic() - self._last_tick < 0.5 * self._pipe.settings.period:
+        if self._now() - self._last_tick < 0.5 * self._settings.period:
             return  # a scan just ran the tick
         self._tick()
 
@@ -437,41 +524,69 @@ class NavigatorNode(Node):
         self._timer.reset()
 
     def _on_watchdog(self) -> None:
-        if self._gate.watchdog(time.monotonic()):
-            reasons = self._gate.holds() + self._gate.stale(time.monotonic())
+        if self._sim_time:
+            self._check_clock()
+        if self._listen_until is not None and time.monotonic() >= self._listen_until:
+            self._listen_until = None
+            self._gate.release('fleet_stop_listen')
+        now = self._now()
+        if self._gate.watchdog(now):
+            reasons = self._gate.holds() + self._gate.stale(now)
             self.get_logger().warning(f'watchdog stop: {"; ".join(reasons)}',
                                       throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _check_clock(self) -> None:
+        """Under sim time: hold the robot while ``/clock`` stands still for CLOCK_STALL_S."""
+        ros_ns, wall = self.get_clock().now().nanoseconds, time.monotonic()
+        if ros_ns != self._clock_seen[0]:
+            self._clock_seen = (ros_ns, wall)
+            self._gate.release('clock')
+        elif wall - self._clock_seen[1] > CLOCK_STALL_S:
+            self._gate.hold('clock', f'/clock has not advanced for {CLOCK_STALL_S:g} s '
+                                     '(use_sim_time)')
 
     def _snapshot(self, spec: ObservationSpec, now: float) -> tuple:
         """Copy what the tick needs under the lock: goal, odometry, scans (memory filled in)."""
         with self._lock:
             goal, odom = self._goal, self._odom
-            scans, filled = None, 0
-            if self._scans.ready and self._scans.array.shape == (spec.frames, spec.beams):
+            scans, filled, remembered = None, 0, 0
+            if self._scans is not None and self._scans.ready \
+                    and self._scans.array.shape == (spec.frames, spec.beams):
                 scans = self._scans.array.copy()
-                if odom is not None:
+                if odom is not None and self._memory is not None:
                     scans[-1], filled = self._memory.fill(scans[-1], odom[0], now)
-            return goal, odom, scans, filled, len(self._memory)
+            if self._memory is not None:
+                remembered = len(self._memory)
+            return goal, odom, scans, filled, remembered
+
+    def _held_state(self) -> str:
+        """Return the state a stopped robot reports: paused by the operator, or stopped."""
+        return 'paused' if self._paused else 'stopped'
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
-        now = time.monotonic()
+        now = self._now()
         self._last_tick = now
         pipe = self._pipe
-        s = pipe.settings
+        s = self._settings
         stamp = self.get_clock().now().to_msg()
+        odom_fresh = self._gate.age('odom', now) is not None \
+            and self._gate.age('odom', now) < s.sensor_timeout_s
+        if pipe is None or self._lifecycle != 'active':
+            self._tick_not_active(s, stamp, odom_fresh, t0)
+            return
         goal, odom, scans, filled, remembered = self._snapshot(pipe.spec, now)
         blocked = self._gate.holds() + self._gate.stale(now) + [
             r for r in [self._pose_input.stop_reason()] if r]
         scan_age = self._gate.age('scan', now)
         if scan_age is None or scan_age >= s.sensor_timeout_s:
             with self._lock:
-                self._scans.clear()  # old frames must not fill the stack when scans return
+                if self._scans is not None:
+                    self._scans.clear()  # old frames must not fill the stack when scans return
         pose = vel = None
-        if odom is not None and self._gate.age('odom', now) is not None \
-                and self._gate.age('odom', now) < s.sensor_timeout_s:
+        if odom is not None and odom_fresh:
             pose, vel = self._pose_input.world_pose(), odom[1]
-        neighbours, phantoms = self._neighbours(pose, scans, s)
+        neighbours, phantoms = self._neighbours(pose, scans, pipe)
         extra: dict = {'memory_points': remembered, 'memory_filled': filled}
         if goal is None:
             if self._ended:
@@ -483,7 +598,7 @@ class NavigatorNode(Node):
         elif blocked or scans is None or pose is None:
             self._gate.send(0.0, 0.0, now, stamp)
             self._progress.hold(now)
-            state, reason = 'stopped', '; '.join(blocked) or 'no valid scan'
+            state, reason = self._held_state(), '; '.join(blocked) or 'no valid scan'
         else:
             try:
                 if self._busy_s > 0:
@@ -507,32 +622,55 @@ class NavigatorNode(Node):
             if goal is not None and self._goal is None and self._ended:
                 state, reason = self._ended_state, self._ended  # cancelled during this tick
         if pose is not None:  # after cmd_vel: the command goes out first
-            self._fleet_pub.publish(conv.fleet_state_to_msg(
-                s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
-                s.world_frame))
+            self._publish_fleet_state(s, stamp, pose, vel)
         self._ticks += 1
         self._tick_ms = (time.perf_counter() - t0) * 1e3
         self._tick_ms_max = max(self._tick_ms_max, self._tick_ms)
-        if self._tick_ms > s.period * 1e3:
+        # An overrun on the node's clock (a simulated tick that took longer than the period).
+        took = self._tick_ms * 1e-3 if not self._sim_time else self._now() - now
+        if took > s.period:
             self._overruns += 1
         extra['phantoms'] = phantoms
         self._publish_status(state, reason, pose, neighbours, stamp, extra)
+        self._end_tick(state, reason, neighbours)
+
+    def _tick_not_active(self, s: NodeSettings, stamp, odom_fresh: bool, t0: float) -> None:
+        """Unconfigured or inactive: no motion, but the status and the robot's fleet state."""
+        pose = self._world_pose() if odom_fresh else None
+        if pose is not None:  # it is still an obstacle to the others
+            with self._lock:
+                vel = self._odom[1] if self._odom is not None else (0.0, 0.0)
+            self._publish_fleet_state(s, stamp, pose, vel)
+        state = 'inactive' if self._lifecycle == 'inactive' else 'unconfigured'
+        reason = f'lifecycle state {self._lifecycle}: ' + (
+            'activate to drive' if state == 'inactive' else 'configure and activate to drive')
+        self._tick_ms = (time.perf_counter() - t0) * 1e3
+        self._publish_status(state, reason, pose, [], stamp, {})
+        self._end_tick(state, reason, [])
+
+    def _end_tick(self, state: str, reason: str, neighbours: list) -> None:
         self._view = (state, reason, [(n.name, n.pose[:2]) for n in neighbours])
         if state != self._last_state:
             self.get_logger().info(f'{state}: {reason}')
             self._last_state = state
 
-    def _neighbours(self, pose, scans, s: NodeSettings) -> tuple[list, list[str]]:
+    def _publish_fleet_state(self, s: NodeSettings, stamp, pose, vel) -> None:
+        self._fleet_pub.publish(conv.fleet_state_to_msg(
+            s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
+            s.world_frame))
+
+    def _neighbours(self, pose, scans, pipe: Pipeline) -> tuple[list, list[str]]:
         """Fleet states the robot uses (nearest first) and the phantoms its scan refutes."""
         if pose is None:
             return [], []
+        s = pipe.settings
         near = self._fleet.neighbours(pose[:2])
         if not near or scans is None or s.phantom_tolerance <= 0:
             return near, []
         c, sn = math.cos(pose[2]), math.sin(pose[2])
         rel = [(c * (n.pose[0] - pose[0]) + sn * (n.pose[1] - pose[1]),
                 -sn * (n.pose[0] - pose[0]) + c * (n.pose[1] - pose[1])) for n in near]
-        spec = self._pipe.spec
+        spec = pipe.spec
         fake = phantom_mask(rel, scans[-1], s.navigator.robot_radius, spec.range_min,
                             spec.range_max, s.phantom_tolerance)
         return ([n for n, f in zip(near, fake, strict=True) if not f],
@@ -541,6 +679,7 @@ class NavigatorNode(Node):
     def _decide(self, pipe: Pipeline, goal, scans, pose, vel, neighbours, stamp,
                 extra: dict) -> tuple[str, str, dict]:
         """Observation -> core -> cmd_vel and plan; returns (state, reason, status extras)."""
+        s = pipe.settings
         m = len(neighbours)
         obs = build_observation(
             scans[None], [pose], [vel], [goal], [[n.pose[:2] for n in neighbours]],
@@ -548,18 +687,30 @@ class NavigatorNode(Node):
         decision = pipe.navigator.decide(obs)
         v, w = (float(x) for x in decision.cmd[0])
         code = int(decision.status[0])
+        goal_yaw = self._goal_yaw
+        turn = None
+        if code == AT_GOAL and s.align_goal_heading and goal_yaw is not None:
+            # At the goal: turn in place to its heading (a disc turning in place stays clear).
+            turn = heading_command(pose[2], goal_yaw, s.goal_yaw_tolerance,
+                                   s.navigator.follower.max_ang_vel)
+            if turn is not None:
+                v, w = 0.0, turn
         self._last_paths = (decision.path_rl[0], decision.path[0])
         with self._lock:  # zero if the goal was cancelled or the data expired meanwhile
             if self._goal != goal:
                 v = w = 0.0
-            v, w = self._gate.send(v, w, time.monotonic(), stamp)
+            v, w = self._gate.send(v, w, self._now(), stamp)
         self._plan_pub.publish(conv.path_to_msg(
-            decision.path[0], pose, pipe.settings.world_frame, stamp))
+            decision.path[0], pose, s.world_frame, stamp))
         extra = {**extra, 'cmd': [_num(v), _num(w)],
                  'k_rep': _num(float(decision.k_rep[0]), 6),
                  'core_ms': _num(decision.compute_ms),
                  'neighbours_used': int(decision.neighbours_used[0]),
                  'goal_distance': _num(float(decision.goal_distance[0]))}
+        if goal_yaw is not None:
+            extra['goal_yaw'] = _num(goal_yaw)
+        if turn is not None:
+            return 'navigating', 'at the goal, turning in place to its heading', extra
         if code == AT_GOAL:
             with self._lock:
                 if self._goal == goal:
@@ -583,15 +734,16 @@ class NavigatorNode(Node):
         if stamp is None:
             stamp = self.get_clock().now().to_msg()
         self._cmd_pub.publish(conv.twist_msg(
-            v, w, self._pipe.settings.cmd_vel_stamped, stamp, BASE_FRAME))
+            v, w, self._settings.cmd_vel_stamped, stamp, BASE_FRAME))
 
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,
                         extra: dict) -> None:
         goal = self._goal or self._reached
         refused = self._fleet.refused()
+        pipe = self._pipe
         status = {
-            'robot': self._pipe.settings.robot_name, 'state': state, 'reason': reason,
-            'policy': str(self._pipe.policy_file),
+            'robot': self._settings.robot_name, 'state': state, 'reason': reason,
+            'policy': '' if pipe is None else str(pipe.policy_file),
             'goal': None if goal is None else [_num(goal[0]), _num(goal[1])],
             'pose': None if pose is None else [_num(p) for p in pose],
             'fleet': sorted(n.name for n in neighbours),
@@ -599,18 +751,21 @@ class NavigatorNode(Node):
             'tick_ms': _num(self._tick_ms), 'tick_ms_max': _num(self._tick_ms_max),
             'ticks': self._ticks, 'overruns': self._overruns, 'bad_messages': dict(self._bad),
             'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
-            'fleet_refused': refused, **extra}
+            'fleet_refused': refused, 'lifecycle': self._lifecycle, 'paused': self._paused,
+            'fleet_stop': self._fleet_stopped, **extra}
         self._status_pub.publish(String(data=NavigatorStatus.from_dict(status).to_json()))
 
     def _operator_view(self) -> NavigatorView:
         """Return what /diagnostics and navigator/markers show (HealthOutput's timers ask)."""
-        now = time.monotonic()
-        s = self._pipe.settings
+        now = self._now()
+        s = self._settings
         state, reason, neighbours = self._view
         scan_age, odom_age = self._gate.age('scan', now), self._gate.age('odom', now)
         fresh = odom_age is not None and odom_age < s.sensor_timeout_s
         refused = self._fleet.refused()
         paths = self._last_paths if self._goal is not None else (None, None)
+        pipe = self._pipe
+        policy = '-' if pipe is None else str(pipe.policy_file)
         counters = HealthCounters(
             stamp=now, ticks=self._ticks, overruns=self._overruns,
             refine_failures=self._refine_failures,
@@ -629,7 +784,8 @@ class NavigatorNode(Node):
             refined_path=paths[1], extra=(
                 ('Fleet-state refusals', ', '.join(f'{k} {n}' for k, n in refused.items()) or '-'),
                 ('Holds', '; '.join(self._gate.holds()) or '-'),
-                ('Policy', str(self._pipe.policy_file))))
+                ('Lifecycle', self._lifecycle),
+                ('Policy', policy)))
 
     def stop_robot(self) -> None:
         """Shutdown: zero now and for good (the tick thread may still be running)."""
@@ -674,8 +830,11 @@ def main(args=None) -> int:
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
-        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive():
+        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive() \
+                and not node.shutdown_requested.is_set():
             pass
+        if node.shutdown_requested.is_set():
+            time.sleep(SHUTDOWN_ACK_S)  # the shutdown transition's service answer goes out
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -114,6 +114,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('cmd_vel_stamped', True,
               'publish geometry_msgs/TwistStamped (Turtlebot3 on Jazzy); false: Twist; '
               'read-only while running'),
+    ParamSpec('autostart', True,
+              'configure and activate the lifecycle node at start (false: wait for '
+              'configure / activate, e.g. from a launch file); read-only'),
+    ParamSpec('align_goal_heading', False,
+              "at the goal, turn in place to the goal pose's heading (a goal without an "
+              'orientation is reached as before)'),
+    ParamSpec('goal_yaw_tolerance', 0.1,
+              'heading error that counts as aligned (align_goal_heading) [rad]', 0.01, math.pi),
 )
 PARAMETER_NAMES = tuple(p.name for p in PARAMETERS)
 
@@ -126,6 +134,7 @@ READ_ONLY: dict[str, str] = {
     'world_frame': 'goals, plans and every fleet state are in this frame',
     'initial_pose': 'it would teleport the world pose of a robot that did not move',
     'robot_model': 'the hardware does not change while running',
+    'autostart': 'it only decides how the node starts',
 }
 
 
@@ -159,6 +168,9 @@ class NodeSettings:
     world_frame: str
     cmd_vel_stamped: bool
     inference: str = 'auto'  # core.runtime.INFERENCE
+    autostart: bool = True
+    align_goal_heading: bool = False
+    goal_yaw_tolerance: float = 0.1  # [rad]
 
     @property
     def period(self) -> float:
@@ -265,4 +277,7 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         sensor_timeout_s=timeout, memory=memory, comm_radius=comm,
         max_neighbours=int(values['max_neighbours']), fleet=fleet, phantom_tolerance=phantom,
         initial_pose=pose, robot_name=name, world_frame=world_frame,
-        cmd_vel_stamped=bool(values['cmd_vel_stamped']), inference=values['inference'])
+        cmd_vel_stamped=bool(values['cmd_vel_stamped']), inference=values['inference'],
+        autostart=bool(values['autostart']),
+        align_goal_heading=bool(values['align_goal_heading']),
+        goal_yaw_tolerance=_positive('goal_yaw_tolerance', values['goal_yaw_tolerance'], 'rad'))

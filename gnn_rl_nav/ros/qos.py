@@ -9,7 +9,9 @@ The QoS profiles of the nodes' topics, as a Turtlebot3 and its tools offer them 
 * goals: latched (transient local) depth 1, plus a volatile reader for RViz's "2D Goal Pose";
 * ``/fleet/states``: written reliable (matches any reader), read best effort (matches any
   writer), deep enough for one message of every robot of a large fleet between two ticks;
-* the JSON statuses, ``plan`` and ``/clock``: reliable.
+* the JSON statuses, ``plan`` and ``/clock``: reliable;
+* ``/fleet/stop``: latched (transient local) and reliable, depth 1, so a navigator that
+  starts (or restarts) after the operator's stop still hears it.
 """
 
 from __future__ import annotations
@@ -36,3 +38,5 @@ FLEET_SUB_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
 STATUS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 PLAN_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+FLEET_STOP_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
