@@ -30,7 +30,6 @@ import math
 import os
 from pathlib import Path
 import tempfile
-import threading
 import time
 
 from gnn_rl_nav.apps.launch import (
@@ -43,6 +42,7 @@ from gnn_rl_nav.apps.launch import (
     ros_env,
     stop_all,
 )
+from gnn_rl_nav.apps.participant import Participant
 from gnn_rl_nav.core.status import NavigatorStatus, WorldStatus
 
 RUN_KEY = 'gnn_rl_nav'  # custom_data key of the run description in metadata.yaml
@@ -173,22 +173,14 @@ class FleetResult:
 
 
 # -- the run's own ROS participant -----------------------------------------------------------
-class FleetMonitor:
+class FleetMonitor(Participant):
     """The run's own rclpy context: statuses, the parameter client, the recorder."""
 
     def __init__(self, domain_id: int, robot_names: list[str]):
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('fleet_monitor', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
+        super().__init__(domain_id, 'fleet_monitor')
         self.world_history: list[WorldStatus] = []
         self.bad_messages = 0  # statuses that did not parse (counted, not raised)
         self.nav_history: dict[str, list] = {n: [] for n in robot_names}
@@ -200,13 +192,7 @@ class FleetMonitor:
             self.node.create_subscription(
                 String, f'/{name}/navigator/status',
                 lambda m, n=name: self._on_nav(n, m), qos)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, name='fleet_monitor', daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.02)
+        self.start('fleet_monitor')
 
     def _on_world(self, msg) -> None:
         try:
@@ -297,15 +283,8 @@ class FleetMonitor:
         self._subs.clear()
 
     def close(self) -> None:
-        import rclpy
-
         self.stop_recording()
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        self.executor.remove_node(self.node)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
 # -- the steps of a run ----------------------------------------------------------------------

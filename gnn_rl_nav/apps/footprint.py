@@ -37,7 +37,6 @@ import re
 import shutil
 import sys
 import tempfile
-import threading
 import time
 
 from gnn_rl_nav.apps.launch import (
@@ -50,6 +49,7 @@ from gnn_rl_nav.apps.launch import (
     ros_env,
     stop_all,
 )
+from gnn_rl_nav.apps.participant import Participant
 
 TARGETS = {'rss_mb': 150.0, 'cpu_ms_per_tick_navigating': 4.0, 'startup_cpu_s': 1.0,
            'runtime_deps_mb': 450.0}
@@ -153,37 +153,23 @@ def _status_kb(pid: int, key: str) -> float | None:
     return None
 
 
-class _Watch:
+class _Watch(Participant):
     """The navigator's statuses, each with the process's CPU time when it arrived."""
 
     def __init__(self, domain_id: int, robot: str, proc: Process):
         from geometry_msgs.msg import PoseStamped
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import String
 
         self.proc = proc
-        self.context = Context()
-        rclpy.init(args=[], context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('footprint', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.lock = threading.Lock()
+        super().__init__(domain_id, 'footprint', args=[])
         self.samples: list[tuple[float, float | None, dict]] = []  # (time, cpu_s, status)
         qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(String, f'/{robot}/navigator/status', self._on_status, qos)
         self.goal_pub = self.node.create_publisher(PoseStamped, f'/{robot}/goal_pose', QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.02)
+        self.start()
 
     def _on_status(self, msg) -> None:
         cpu = self.proc.cpu_s()
@@ -203,16 +189,6 @@ class _Watch:
     def last(self) -> dict | None:
         with self.lock:
             return self.samples[-1][2] if self.samples else None
-
-    def close(self) -> None:
-        import rclpy
-
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        self.executor.remove_node(self.node)
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.try_shutdown(context=self.context)
 
 
 def per_state_cpu(samples: list[tuple[float, float | None, dict]], t0: float) -> dict:

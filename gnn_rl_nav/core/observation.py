@@ -194,10 +194,22 @@ class ObservationBatch:
         """(B,) True where every input of the row is finite."""
         import torch
 
-        ok = torch.isfinite(self.scan).flatten(1).all(1)
-        ok &= torch.isfinite(self.goal).all(1) & torch.isfinite(self.vel).all(1)
-        nbr_ok = torch.isfinite(self.nbr).all(-1) | ~self.nbr_mask
-        return ok & nbr_ok.all(1)
+        return finite_rows(self, torch.isfinite)
+
+
+def finite_rows(obs, isfinite):
+    """
+    (B,) True where every input of the row is finite (a masked-out neighbour does not count).
+
+    :param obs: the policy inputs of B robots: :class:`ObservationBatch` (torch) or
+        :class:`gnn_rl_nav.core.runtime.Observation` (numpy), the same fields.
+    :param isfinite: ``torch.isfinite`` or ``np.isfinite``, as the fields are.
+    """
+    b, frames, beams = obs.scan.shape
+    ok = isfinite(obs.scan).reshape(b, frames * beams).all(1)  # explicit: B may be 0
+    ok &= isfinite(obs.goal).all(1) & isfinite(obs.vel).all(1)
+    nbr_ok = isfinite(obs.nbr).all(-1) | ~obs.nbr_mask
+    return ok & nbr_ok.all(1)
 
 
 def select_neighbours(

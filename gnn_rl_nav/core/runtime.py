@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.observation import finite_rows, ObservationSpec
 from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
 from gnn_rl_nav.core.settings import (
     AT_GOAL,
@@ -114,11 +114,7 @@ class Observation:
 
     def finite_rows(self) -> np.ndarray:
         """(B,) True where every input of the row is finite."""
-        b = len(self.scan)
-        ok = np.isfinite(self.scan).reshape(b, -1).all(1)
-        ok &= np.isfinite(self.goal).all(1) & np.isfinite(self.vel).all(1)
-        nbr_ok = np.isfinite(self.nbr).all(-1) | ~self.nbr_mask
-        return ok & nbr_ok.all(1)
+        return finite_rows(self, np.isfinite)
 
     def zero_rows(self, rows: np.ndarray) -> 'Observation':
         """Copy with the given rows replaced by harmless finite values."""

@@ -54,7 +54,7 @@ from gnn_rl_nav.eval.harness import (
     UsageError,
 )
 from gnn_rl_nav.eval.output import save_json
-from gnn_rl_nav.eval.trace import EpisodeTrace
+from gnn_rl_nav.eval.trace import load_trace, save_trace
 from gnn_rl_nav.sim.realism import load_realism, PROFILES
 
 #: (scenario, robot counts) of the arena, in the order of ``docs/arena.md``.
@@ -139,30 +139,6 @@ def _trace_file(rows_dir: Path, row: Row) -> Path:
     return rows_dir / f'{row.key}.npz'
 
 
-def save_trace(trace: EpisodeTrace, path: Path) -> None:
-    """Write episode 0's trajectories, one sample in :data:`TRACE_EVERY`, float16."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pos = trace.positions
-    keep = np.unique(np.r_[np.arange(0, len(pos), TRACE_EVERY), len(pos) - 1])
-    np.savez_compressed(
-        path, map_size=trace.map_size, circles=trace.circles, boxes=trace.boxes,
-        start=trace.start, goal=trace.goal, positions=pos[keep].astype(np.float16),
-        status=trace.status, meta=np.array(json.dumps({
-            'scenario': trace.scenario, 'method': trace.method, 'robots': trace.robots,
-            'episode': trace.episode, 'goal_tolerance': trace.goal_tolerance,
-            'robot_radius': trace.robot_radius})))
-
-
-def load_trace(path: Path) -> EpisodeTrace:
-    """Read a trace written by :func:`save_trace`."""
-    with np.load(path) as data:
-        meta = json.loads(str(data['meta']))
-        return EpisodeTrace(map_size=data['map_size'], circles=data['circles'],
-                            boxes=data['boxes'], start=data['start'], goal=data['goal'],
-                            positions=data['positions'].astype(np.float64),
-                            status=data['status'], **meta)
-
-
 def _wanted(row: Row, args) -> dict:
     policy_file = resolve_policy(row.method, None)
     return {
@@ -200,7 +176,7 @@ def compute_row(row: Row, args) -> tuple[Row, float]:
         return row, time.perf_counter() - t0
     traces = result.pop('trajectories', None)
     if traces:
-        save_trace(traces[0], _trace_file(args.rows_dir, row))
+        save_trace(traces[0], _trace_file(args.rows_dir, row), TRACE_EVERY, np.float16)
     result['arena_max_steps'] = want['arena_max_steps']
     result['policy'] = repo_relative(result.get('policy'))
     result['row_cpu_s'] = time.process_time() - cpu0  # [s] this row's CPU time
@@ -297,7 +273,7 @@ def make_figures(rows: list[Row], args) -> dict[str, Path]:
         picks = [cands[0]] if len(cands) == 1 else [cands[0], cands[-1]]
         panels = []
         for label, r in zip(('best', 'worst'), picks, strict=False):
-            trace = load_trace(_trace_file(args.rows_dir, r))
+            trace = load_trace(_trace_file(args.rows_dir, r), np.float64)
             ok = int((trace.status == 1).sum())
             panels.append((trace, f'{label}: {METHOD_LABELS[r.method]} '
                                   f'({100 * r.result["success_rate"]:.0f} % of the row), '

@@ -28,8 +28,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
-
 from gnn_rl_nav.eval.harness import (
     DEFAULT_REFINE_SOLVER,
     file_sha256,
@@ -40,7 +38,7 @@ from gnn_rl_nav.eval.harness import (
     UsageError,
 )
 from gnn_rl_nav.eval.output import save_json
-from gnn_rl_nav.eval.trace import EpisodeTrace
+from gnn_rl_nav.eval.trace import load_trace, save_trace
 from gnn_rl_nav.sim.realism import load_realism
 
 PIPELINE = ('gnn-rl', 'gnn-rl-apf', 'gnn-rl-apf-lagrangian')
@@ -152,27 +150,6 @@ def _same_settings(old: dict, want: dict) -> bool:
 
 def _trace_path(cache: Path, key: str) -> Path:
     return cache / 'traces' / f'{key}.npz'
-
-
-def save_trace(trace: EpisodeTrace, path: Path) -> None:
-    """Write one episode trace as a compressed npz (positions as float32)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(
-        path, map_size=trace.map_size, circles=trace.circles, boxes=trace.boxes,
-        start=trace.start, goal=trace.goal, positions=trace.positions.astype(np.float32),
-        status=trace.status, meta=np.array(json.dumps({
-            'scenario': trace.scenario, 'method': trace.method, 'robots': trace.robots,
-            'episode': trace.episode, 'goal_tolerance': trace.goal_tolerance,
-            'robot_radius': trace.robot_radius})))
-
-
-def load_trace(path: Path) -> EpisodeTrace:
-    """Read a trace written by :func:`save_trace`."""
-    with np.load(path) as data:
-        meta = json.loads(str(data['meta']))
-        return EpisodeTrace(map_size=data['map_size'], circles=data['circles'],
-                            boxes=data['boxes'], start=data['start'], goal=data['goal'],
-                            positions=data['positions'], status=data['status'], **meta)
 
 
 # ---------------------------------------------------------------------------- markdown

@@ -182,6 +182,31 @@ def _obstacle_dict(parts: tuple) -> dict[str, torch.Tensor]:
     return dict(zip(('circles', 'circle_mask', 'boxes', 'box_mask'), parts, strict=True))
 
 
+def _scenario(
+    name: str,
+    map_size: torch.Tensor,
+    start: torch.Tensor,
+    yaw: torch.Tensor,
+    goal: torch.Tensor,
+    max_steps: int,
+    **obstacles: torch.Tensor,
+) -> Scenario:
+    """
+    Assemble a Scenario from (B, N, 2) starts [m] and their (B, N) headings [rad].
+
+    :param obstacles: ``circles`` / ``circle_mask`` / ``boxes`` / ``box_mask``; those left out
+        are empty (no obstacles of that kind).
+    """
+    return Scenario(
+        name=name,
+        map_size=map_size,
+        start=torch.cat((start, yaw[..., None]), dim=-1),
+        goal=goal,
+        max_steps=max_steps,
+        **{**_no_obstacles(map_size.shape[0]), **obstacles},
+    )
+
+
 def circle_radius(s: CircleSettings, n: int) -> float:
     """
     Return the formation's nominal radius for n robots [m] (before the per-world jitter).
@@ -226,14 +251,7 @@ def _gen_circle(name: str, s: CircleSettings, b: int, n: int, gen: torch.Generat
     ring = torch.stack((torch.cos(angle), torch.sin(angle)), dim=-1) * rad[..., None]
     start, goal = centre + ring, centre - ring
     yaw = angle + math.pi  # facing the centre, hence the goal
-    return Scenario(
-        name=name,
-        map_size=_map_sizes(gen, b, s.map_size, None),
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        max_steps=s.max_steps,
-        **_no_obstacles(b),
-    )
+    return _scenario(name, _map_sizes(gen, b, s.map_size, None), start, yaw, goal, s.max_steps)
 
 
 def _gen_random(name: str, s: RandomSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
@@ -253,14 +271,7 @@ def _gen_random(name: str, s: RandomSettings, b: int, n: int, gen: torch.Generat
     else:
         obstacles = _no_obstacles(b)
     yaw = _headings(gen, s.heading, start, goal)
-    return Scenario(
-        name=name,
-        map_size=size,
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        max_steps=s.max_steps,
-        **obstacles,
-    )
+    return _scenario(name, size, start, yaw, goal, s.max_steps, **obstacles)
 
 
 def crossing_points(map_size: tuple[float, float], inset: float, n: int) -> torch.Tensor:
@@ -308,14 +319,7 @@ def _gen_crossing(
         _place_obstacles(gen, s.obstacles, size, torch.cat((start, goal), dim=1))
     )
     yaw = _headings(gen, 'goal', start, goal)
-    return Scenario(
-        name=name,
-        map_size=size,
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        max_steps=s.max_steps,
-        **obstacles,
-    )
+    return _scenario(name, size, start, yaw, goal, s.max_steps, **obstacles)
 
 
 def _wall_segments(lo: float, hi: float, gaps: list[tuple[float, float]]) -> list[tuple]:
@@ -401,17 +405,7 @@ def _gen_corridor(
     flipped = boxes[..., [1, 0, 3, 2]]
     boxes = torch.where(swap[..., None], flipped, boxes)
     yaw = _headings(gen, s.heading, start, goal)
-    return Scenario(
-        name=name,
-        map_size=size,
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        circles=torch.zeros((b, 0, 3)),
-        circle_mask=torch.zeros((b, 0), dtype=torch.bool),
-        boxes=boxes,
-        box_mask=box_mask,
-        max_steps=s.max_steps,
-    )
+    return _scenario(name, size, start, yaw, goal, s.max_steps, boxes=boxes, box_mask=box_mask)
 
 
 def _gen_single(name: str, s: SingleSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
@@ -463,14 +457,7 @@ def _gen_swap(name: str, s: SwapSettings, b: int, n: int, gen: torch.Generator) 
     centre = torch.tensor(s.map_size, dtype=torch.float32) / 2
     start, goal = start + centre, goal + centre
     yaw = _headings(gen, 'goal', start, goal)
-    return Scenario(
-        name=name,
-        map_size=_map_sizes(gen, b, s.map_size, None),
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        max_steps=s.max_steps,
-        **_no_obstacles(b),
-    )
+    return _scenario(name, _map_sizes(gen, b, s.map_size, None), start, yaw, goal, s.max_steps)
 
 
 def _gen_trap(name: str, s: TrapSettings, b: int, n: int, gen: torch.Generator) -> Scenario:
@@ -500,17 +487,8 @@ def _gen_trap(name: str, s: TrapSettings, b: int, n: int, gen: torch.Generator) 
     start = _place_points(gen, n, low_s, high_s, s.spacing, None, f'{name} starts')
     goal = _place_points(gen, n, low_g, high_g, s.spacing, None, f'{name} goals')
     yaw = _headings(gen, 'goal', start, goal)
-    return Scenario(
-        name=name,
-        map_size=_map_sizes(gen, b, s.map_size, None),
-        start=torch.cat((start, yaw[..., None]), dim=-1),
-        goal=goal,
-        circles=torch.zeros((b, 0, 3)),
-        circle_mask=torch.zeros((b, 0), dtype=torch.bool),
-        boxes=boxes,
-        box_mask=box_mask,
-        max_steps=s.max_steps,
-    )
+    return _scenario(name, _map_sizes(gen, b, s.map_size, None), start, yaw, goal, s.max_steps,
+                     boxes=boxes, box_mask=box_mask)
 
 
 SAMPLERS = {

@@ -32,8 +32,9 @@ with its own settings dataclass beside the shared :class:`RefineSettings`):
 
 Modules: :mod:`~.geometry` (numpy: clearances, distances, the choice of pairs), :mod:`~.start`
 (numpy: verified starts, back-off), :mod:`~.common` (numpy: settings, protocol, input checks,
-result assembly of one row), :mod:`~.batch` (torch: the batched entry and its result),
-:mod:`~.sqp`, :mod:`~.ipopt`, :mod:`~.dual`.
+result assembly of one row), :mod:`~.row` (numpy: ``RowRefiner``, the base of the two
+single-robot backends), :mod:`~.batch` (torch: the batched entry and its result), :mod:`~.sqp`,
+:mod:`~.ipopt`, :mod:`~.dual`.
 
 Torch-free use (the navigator node on a robot): nothing here imports torch until a torch name
 (:func:`refine`, :class:`RefineResult`, :class:`DualRefiner`, :func:`constraint_clearance`) is

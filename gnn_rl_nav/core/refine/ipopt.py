@@ -9,16 +9,9 @@ import threading
 
 import numpy as np
 
-from gnn_rl_nav.core.refine.common import (
-    check_d_safe,
-    check_row,
-    D_SAFE,
-    refine_row,
-    RefineSettings,
-    RowResult,
-    validate,
-)
+from gnn_rl_nav.core.refine.common import RefineSettings, validate
 from gnn_rl_nav.core.refine.geometry import EPS_LEN2, required, select_pairs
+from gnn_rl_nav.core.refine.row import RowRefiner
 from gnn_rl_nav.core.refine.start import back_off, feasible_start, verified
 
 _EPS_DIST2 = 1e-12  # [m^2] smooths sqrt(d^2) at d = 0 in the CasADi constraint
@@ -99,7 +92,7 @@ class _DeferredSigint:
 DEFERRED_SIGINT = _DeferredSigint()
 
 
-class IpoptRefiner:
+class IpoptRefiner(RowRefiner):
     """
     CasADi/Ipopt solver of Eq. 11 for one robot.
 
@@ -237,26 +230,9 @@ class IpoptRefiner:
         self.last_path = q
         return q
 
-    def refine(self, path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray | None = None,
-               d_safe: float = D_SAFE, x0: np.ndarray | None = None) -> RowResult:
-        """
-        Refine one robot's path (numpy).
-
-        :param path_ref: (n, 2) robot-frame reference path [m].
-        :param points: (M, 2) robot-frame obstacle points, all real [m].
-        :param margin: optional (M,) extra clearance per point [m] (R_s for neighbours).
-        :param d_safe: required clearance from a scan point [m].
-        :param x0: optional (n, 2) further start candidate [m], e.g. this robot's previous
-            solution moved into the current robot frame; used only where it keeps the
-            clearance.
-        :return: :class:`~gnn_rl_nav.core.refine.common.RowResult`.
-        """
-        path_ref, points, margin, x0 = check_row(path_ref, points, margin, x0)
-        d_safe = check_d_safe(d_safe)
-        self.solver(path_ref.shape[0])
+    def _start_row(self, n: int) -> None:
+        self.solver(n)
         self.last_stats = {'used': 'unchanged'}
-        return refine_row(path_ref, points, margin, d_safe, self.problem.feas_tol,
-                          lambda req: self._solve_row(path_ref, points, margin, req, d_safe, x0))
 
     def _solve_row(self, ref: np.ndarray, pts: np.ndarray, margin: np.ndarray, req: np.ndarray,
                    d_safe: float, x0: np.ndarray | None) -> np.ndarray | None:
@@ -291,10 +267,3 @@ class IpoptRefiner:
                     out, used = backed, 'back_off'
         self.last_stats['used'] = used
         return out
-
-    def refine_batch(self, path_ref, obstacles, mask, margin=None, d_safe: float = D_SAFE,
-                     x0=None):
-        """Batched torch entry (:func:`~gnn_rl_nav.core.refine.refine`): loops over the rows."""
-        from gnn_rl_nav.core.refine.batch import refine_rows
-
-        return refine_rows(self, path_ref, obstacles, mask, margin, d_safe, x0)

@@ -12,16 +12,9 @@ import math
 import daqp
 import numpy as np
 
-from gnn_rl_nav.core.refine.common import (
-    check_d_safe,
-    check_row,
-    D_SAFE,
-    refine_row,
-    RefineSettings,
-    RowResult,
-    validate,
-)
+from gnn_rl_nav.core.refine.common import RefineSettings, validate
 from gnn_rl_nav.core.refine.geometry import closest, min_slack, required, slack
+from gnn_rl_nav.core.refine.row import RowRefiner
 from gnn_rl_nav.core.refine.start import candidates, feasible_start, verified
 
 REPAIR_NEAR = 0.6  # [m] slack from Q_ref of the points that choose the repair's starts
@@ -141,7 +134,7 @@ def _lagrangian_hessian(lam: np.ndarray, curv: dict, n: int, floor: float) -> np
     return h
 
 
-class SqpRefiner:
+class SqpRefiner(RowRefiner):
     """
     Feasible SQP for Eq. 11 on one robot: the path it returns keeps the clearance everywhere.
 
@@ -181,31 +174,8 @@ class SqpRefiner:
         self.settings = settings or SqpSettings()
         self.last_stats: dict = {}
 
-    def refine(self, path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray | None = None,
-               d_safe: float = D_SAFE, x0: np.ndarray | None = None) -> RowResult:
-        """
-        Refine one robot's path (numpy, torch-free).
-
-        :param path_ref: (n, 2) robot-frame reference path [m].
-        :param points: (M, 2) robot-frame obstacle points, all real [m].
-        :param margin: optional (M,) extra clearance per point [m] (R_s for neighbours).
-        :param d_safe: required clearance from a scan point [m].
-        :param x0: optional (n, 2) further start candidate [m]; used only where it keeps the
-            clearance.
-        :return: :class:`~gnn_rl_nav.core.refine.common.RowResult`.
-        """
-        path_ref, points, margin, x0 = check_row(path_ref, points, margin, x0)
-        d_safe = check_d_safe(d_safe)
+    def _start_row(self, n: int) -> None:
         self.last_stats = {'used': 'unchanged', 'iterations': 0, 'qp_failures': 0}
-        return refine_row(path_ref, points, margin, d_safe, self.problem.feas_tol,
-                          lambda req: self._solve_row(path_ref, points, margin, req, d_safe, x0))
-
-    def refine_batch(self, path_ref, obstacles, mask, margin=None, d_safe: float = D_SAFE,
-                     x0=None):
-        """Batched torch entry (:func:`~gnn_rl_nav.core.refine.refine`): loops over the rows."""
-        from gnn_rl_nav.core.refine.batch import refine_rows
-
-        return refine_rows(self, path_ref, obstacles, mask, margin, d_safe, x0)
 
     def _solve_row(self, ref: np.ndarray, pts: np.ndarray, margin: np.ndarray, req: np.ndarray,
                    d_safe: float, x0: np.ndarray | None) -> np.ndarray | None:
