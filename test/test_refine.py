@@ -263,6 +263,24 @@ def test_segment_distances__match_the_geometry_reference():
                           point_segment_distance(pts, a, b))
 
 
+@pytest.mark.parametrize('segment_points', [2, 3, 4, 5])
+def test_select__batched_and_numpy_choose_the_same_pairs_on_ties(segment_points):
+    # points mirrored about a straight path: every point ties with its mirror image, so the
+    # choice between them is the sort's tie-break (lowest index in both: stable sorts)
+    from gnn_rl_nav.core.refine.dual import _select, _SelectSettings
+    from gnn_rl_nav.core.refine.geometry import select_pairs
+
+    xs = torch.tensor([0.3, 0.6, 0.9, 1.2, 0.45, 0.75], dtype=torch.float64)
+    pts = torch.cat([torch.stack((xs, torch.full_like(xs, y)), -1) for y in (0.25, -0.25)])
+    path = straight_path()
+    req = torch.from_numpy(required(pts.numpy(), np.zeros(len(pts)), D_SAFE, 5).copy())
+    select = _SelectSettings(48, segment_points, 0.025, 1.0)
+    batched = _select(path, path, pts[None], req[None], torch.ones(1, len(pts), dtype=torch.bool),
+                      select)
+    row = select_pairs(path[0].numpy(), path[0].numpy(), pts.numpy(), req.numpy(), *select)
+    np.testing.assert_array_equal(torch.stack((batched.px, batched.py), -1)[0].numpy(), row.pts)
+
+
 @pytest.mark.parametrize('cls, bad, unit', [
     (RefineSettings, {'d_safe': 0.0}, '[m]'), (RefineSettings, {'d_safe': float('nan')}, '[m]'),
     (RefineSettings, {'max_points': 0}, ''), (RefineSettings, {'max_points': 2.5}, ''),

@@ -136,7 +136,7 @@ def _closest(qx: torch.Tensor, qy: torch.Tensor, px: torch.Tensor, py: torch.Ten
 
 def _thin(score: torch.Tensor, obstacles: torch.Tensor, cell: float) -> torch.Tensor:
     """(B, M) bool: the point of best (lowest) score in each grid cell of size ``cell``."""
-    order = score.argsort(-1)
+    order = score.argsort(dim=-1, stable=True)  # ties: lowest index, as geometry.thin
     ij = torch.floor(obstacles / cell).clamp(-2.0**20, 2.0**20).to(torch.int64) + 2**20
     key = (ij[..., 0] * 2**21 + ij[..., 1]).gather(-1, order)
     key_sorted, perm = key.sort(dim=-1, stable=True)
@@ -173,10 +173,12 @@ def _select(path: torch.Tensor, path_ref: torch.Tensor, obstacles: torch.Tensor,
         score = score.masked_fill(~_thin(score, obstacles, settings.select_cell), math.inf)
     slack = slack.masked_fill(~torch.isfinite(score).unsqueeze(1), math.inf)
     pool_k = min(settings.max_points, obstacles.shape[1])
-    _, pool = score.topk(pool_k, dim=-1, largest=False)  # (B, P)
+    # stable sorts, not topk: ties go to the lowest index, as in geometry.select_pairs
+    pool = score.argsort(dim=-1, stable=True)[:, :pool_k]  # (B, P)
     pool_slack = slack.gather(2, pool.unsqueeze(1).expand(-1, n, -1))  # (B, n, P)
     seg_k = min(settings.segment_points, pool_k)
-    seg_slack, seg_idx = pool_slack.topk(seg_k, dim=-1, largest=False)  # (B, n, k)
+    seg_idx = pool_slack.argsort(dim=-1, stable=True)[..., :seg_k]  # (B, n, k)
+    seg_slack = pool_slack.gather(-1, seg_idx)
     idx = pool.unsqueeze(1).expand(-1, n, -1).gather(2, seg_idx)  # (B, n, k) into M
     active = torch.isfinite(seg_slack)
     pts = obstacles.unsqueeze(1).expand(-1, n, -1, -1).gather(
