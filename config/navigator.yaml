@@ -13,7 +13,7 @@
     k_rep: 1.0                        # [-] factor (scale) or [m^3] coefficient (fixed)
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
-    refine_solver: ipopt              # ipopt | dual
+    refine_solver: ipopt              # ipopt | dual | sqp
     robot_model: burger               # burger | waffle_pi | custom: the hard limits (read-only)
     max_lin_vel: 0.0                  # [m/s] 0 = the model's (burger 0.22, waffle pi 0.26)
     max_ang_vel: 0.0                  # [rad/s] 0 = the model's (burger 2.84, waffle pi 1.82)
@@ -38,3 +38,16 @@
     robot_name: ''                    # '' = the namespace without '/' (read-only)
     world_frame: map                  # frame of goals, plan and /fleet/states (read-only)
     cmd_vel_stamped: true             # TwistStamped (Turtlebot3 on Jazzy); false: Twist (r/o)
+    autostart: true                   # configure + activate at start; false: wait (lifecycle)
+    align_goal_heading: false         # at the goal, turn in place to the goal pose's heading
+    goal_yaw_tolerance: 0.1           # [rad] heading error counted as aligned
+    # pose source (gnn_rl_nav/ros/pose_input.py)
+    pose_source: odom                 # odom | localization (fixes correct odometry) (r/o)
+    localization_topic: amcl_pose     # PoseWithCovarianceStamped fixes (slam_toolbox: pose)
+    localization_timeout_s: 5.0       # [s] longest motion without a fix before stopping
+    max_dead_reckoning_m: 2.0         # [m] longest distance without a fix before stopping
+    localization_history_s: 5.0       # [s] odometry kept to place a late fix at its stamp
+    use_fix_covariance: true          # blend a fix with the prediction; false: fix replaces
+    # operator view (gnn_rl_nav/ros/health_output.py)
+    diagnostics_rate_hz: 1.0          # [Hz] /diagnostics; 0 = off (read-only)
+    markers_rate_hz: 2.0              # [Hz] navigator/markers for RViz; 0 = off (read-only)

@@ -10,6 +10,12 @@ rad]. Every navigator reads the same parameter file (keyed ``/**``, default
 navigator (``ros2 run gnn_rl_nav navigator --ros-args -r __ns:=/tb3_0 ...``); this file starts
 several from one machine, e.g. for a simulator or a shared base station.
 
+The navigators are managed (lifecycle) nodes: this file starts each with ``autostart: false``,
+configures it at once and activates it when it reaches ``inactive`` (once: an operator's later
+``ros2 lifecycle set /tb3_0/navigator deactivate`` is not undone). ``activate:=false`` leaves
+them configured and inactive, for an operator or a fleet manager to activate in step.
+Untested here (no launch on this machine): the tests run it against stand-ins of launch.
+
 ``pose_source:=localization`` makes every navigator take its world pose from its localizer's
 fixes (``/<robot>/amcl_pose``; ``localization_topic:=pose`` for slam_toolbox) instead of
 ``initial_pose`` composed with odometry; the poses in ``robots`` are then only used until the
@@ -20,9 +26,13 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, GroupAction, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node, PushRosNamespace
+from launch_ros.actions import LifecycleNode
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
 
 PACKAGE = 'gnn_rl_nav'
 DEFAULT_ROBOTS = 'tb3_0:0.0,0.0,0.0;tb3_1:2.0,0.0,3.141593'
@@ -50,21 +60,31 @@ def _navigators(context, *args, **kwargs):
     policy = LaunchConfiguration('policy').perform(context)
     pose_source = LaunchConfiguration('pose_source').perform(context)
     localization_topic = LaunchConfiguration('localization_topic').perform(context)
-    groups = []
+    activate = LaunchConfiguration('activate').perform(context).lower() in ('true', '1')
+    actions = []
     for name, pose in parse_robots(LaunchConfiguration('robots').perform(context)):
-        overrides = {'initial_pose': pose, 'robot_name': name}
+        overrides = {'initial_pose': pose, 'robot_name': name, 'autostart': False}
         if policy:
             overrides['policy'] = policy
         if pose_source:
             overrides['pose_source'] = pose_source
         if localization_topic:
             overrides['localization_topic'] = localization_topic
-        groups.append(GroupAction([
-            PushRosNamespace(name),
-            Node(package=PACKAGE, executable='navigator', name='navigator', output='screen',
-                 parameters=[params_file, overrides]),
-        ]))
-    return groups
+        node = LifecycleNode(package=PACKAGE, executable='navigator', name='navigator',
+                             namespace=name, output='screen',
+                             parameters=[params_file, overrides])
+        actions.append(node)
+        if activate:  # configuring -> inactive, once: then activate
+            actions.append(RegisterEventHandler(OnStateTransition(
+                target_lifecycle_node=node, start_state='configuring', goal_state='inactive',
+                handle_once=True, entities=[_transition(node, Transition.TRANSITION_ACTIVATE)])))
+        actions.append(_transition(node, Transition.TRANSITION_CONFIGURE))
+    return actions
+
+
+def _transition(node, transition_id: int):
+    return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node),
+                                       transition_id=transition_id))
 
 
 def generate_launch_description():
@@ -82,5 +102,8 @@ def generate_launch_description():
         DeclareLaunchArgument('localization_topic', default_value='',
                               description="fix topic of each robot (amcl_pose, slam_toolbox: "
                                           "pose); '' = the parameter file's"),
+        DeclareLaunchArgument('activate', default_value='true',
+                              description='activate each navigator once configured; false: '
+                                          'leave them inactive'),
         OpaqueFunction(function=_navigators),
     ])

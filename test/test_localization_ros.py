@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 import types
 
 from builtin_interfaces.msg import Time
@@ -126,23 +124,9 @@ def test_pose_input__parameters_are_validated_and_the_source_is_read_only(sessio
 def test_fleet_launch__passes_pose_source_and_localization_topic_to_every_navigator(
         monkeypatch):
     """Run the launch file against recording stand-ins of launch / launch_ros (not here)."""
-    from test_ros_files import _Config, _Recorded, LAUNCH
+    from test_ros_files import LaunchNode, load_launch_file
 
-    fake = {
-        'launch': {'LaunchDescription': _Recorded},
-        'launch.actions': {'DeclareLaunchArgument': _Recorded, 'GroupAction': _Recorded,
-                           'OpaqueFunction': _Recorded},
-        'launch.substitutions': {'LaunchConfiguration': _Config},
-        'launch_ros.actions': {'Node': _Recorded, 'PushRosNamespace': _Recorded},
-        'ament_index_python.packages': {'get_package_share_directory': lambda pkg: '/share'},
-    }
-    for name, attrs in fake.items():
-        module = types.ModuleType(name)
-        module.__dict__.update(attrs)
-        monkeypatch.setitem(sys.modules, name, module)
-    spec = importlib.util.spec_from_file_location('fleet_launch', LAUNCH)
-    launch = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(launch)
+    launch = load_launch_file(monkeypatch)
     actions = launch.generate_launch_description().args[0]
     defaults = {a.args[0]: a.kwargs['default_value'] for a in actions[:-1]}
     assert defaults['pose_source'] == '' and defaults['localization_topic'] == ''
@@ -150,8 +134,8 @@ def test_fleet_launch__passes_pose_source_and_localization_topic_to_every_naviga
     def overrides(**args):
         context = types.SimpleNamespace(launch_configurations={
             **defaults, 'robots': 'tb3_0:0.0,0.0,0.0;tb3_1:1.0,0.0,0.0', **args})
-        groups = actions[-1].kwargs['function'](context)
-        return [group.args[0][1].kwargs['parameters'][1] for group in groups]
+        out = actions[-1].kwargs['function'](context)
+        return [a.kwargs['parameters'][1] for a in out if isinstance(a, LaunchNode)]
 
     assert all('pose_source' not in o for o in overrides())  # '' leaves it to the params file
     for o in overrides(pose_source='localization', localization_topic='pose'):

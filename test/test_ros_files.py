@@ -10,6 +10,8 @@ import pytest
 import yaml
 
 from gnn_rl_nav.ros import navigator_node as nn
+from gnn_rl_nav.ros.health_output import OUTPUT_PARAMETERS
+from gnn_rl_nav.ros.pose_input import POSE_PARAMETERS
 
 REPO = Path(__file__).resolve().parents[1]
 LAUNCH = REPO / 'launch' / 'fleet.launch.py'
@@ -23,8 +25,9 @@ def _yaml_parameters() -> dict:
 
 def test_navigator_yaml__lists_every_parameter_with_its_declared_type():
     params = _yaml_parameters()
-    assert sorted(params) == sorted(nn.PARAMETER_NAMES)
-    for spec in nn.PARAMETERS:
+    tables = nn.PARAMETERS + POSE_PARAMETERS + OUTPUT_PARAMETERS
+    assert sorted(params) == sorted(spec.name for spec in tables)
+    for spec in tables:
         value = params[spec.name]
         # ROS parameters are typed: 10 for a double parameter is refused at start-up.
         assert type(value) is type(spec.default), (spec.name, value, spec.default)
@@ -85,14 +88,21 @@ class _Config(_Recorded):
         return context.launch_configurations[self.args[0]]
 
 
-def test_fleet_launch__one_namespaced_navigator_per_robot_with_its_initial_pose(monkeypatch):
-    """Run the launch file against recording stand-ins of launch / launch_ros (not here)."""
+class LaunchNode(_Recorded):
+    """Stand-in for launch_ros's LifecycleNode."""
+
+
+def load_launch_file(monkeypatch):
+    """Import launch/fleet.launch.py against recording stand-ins of launch / launch_ros."""
     fake = {
         'launch': {'LaunchDescription': _Recorded},
-        'launch.actions': {'DeclareLaunchArgument': _Recorded, 'GroupAction': _Recorded,
-                           'OpaqueFunction': _Recorded},
+        'launch.actions': {'DeclareLaunchArgument': _Recorded, 'EmitEvent': _Recorded,
+                           'OpaqueFunction': _Recorded, 'RegisterEventHandler': _Recorded},
+        'launch.events': {'matches_action': lambda action: ('matches', action)},
         'launch.substitutions': {'LaunchConfiguration': _Config},
-        'launch_ros.actions': {'Node': _Recorded, 'PushRosNamespace': _Recorded},
+        'launch_ros.actions': {'LifecycleNode': LaunchNode},
+        'launch_ros.event_handlers': {'OnStateTransition': _Recorded},
+        'launch_ros.events.lifecycle': {'ChangeState': _Recorded},
         'ament_index_python.packages': {
             'get_package_share_directory': lambda pkg: f'/opt/share/{pkg}'},
     }
@@ -103,23 +113,43 @@ def test_fleet_launch__one_namespaced_navigator_per_robot_with_its_initial_pose(
     spec = importlib.util.spec_from_file_location('fleet_launch', LAUNCH)
     launch = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(launch)
+    return launch
 
+
+def test_fleet_launch__one_lifecycle_navigator_per_robot_configured_then_activated_once(
+        monkeypatch):
+    """Run the launch file against recording stand-ins of launch / launch_ros (not here)."""
+    from lifecycle_msgs.msg import Transition
+
+    launch = load_launch_file(monkeypatch)
     description = launch.generate_launch_description()
     actions = description.args[0]
     defaults = {a.args[0]: a.kwargs['default_value'] for a in actions[:-1]}
     assert defaults['params_file'] == '/opt/share/gnn_rl_nav/config/navigator.yaml'
+    assert defaults['activate'] == 'true'
     context = types.SimpleNamespace(launch_configurations={
         **defaults, 'robots': 'tb3_0:0.0,0.0,0.0; tb3_1:2.0,-1.0,3.14', 'policy': ''})
-    groups = actions[-1].kwargs['function'](context)
-    assert len(groups) == 2
-    for group, (name, pose) in zip(groups, [('tb3_0', [0.0, 0.0, 0.0]),
-                                            ('tb3_1', [2.0, -1.0, 3.14])], strict=True):
-        push, node = group.args[0]
-        assert push.args == (name,)
-        assert node.kwargs['executable'] == 'navigator'
+    out = actions[-1].kwargs['function'](context)
+    assert len(out) == 6  # per robot: the node, its activate-once handler, its configure
+    for (node, handler, configure), (name, pose) in zip(
+            [out[0:3], out[3:6]], [('tb3_0', [0.0, 0.0, 0.0]), ('tb3_1', [2.0, -1.0, 3.14])],
+            strict=True):
+        assert isinstance(node, LaunchNode) and node.kwargs['executable'] == 'navigator'
+        assert node.kwargs['namespace'] == name and node.kwargs['name'] == 'navigator'
         params_file, overrides = node.kwargs['parameters']
         assert params_file == defaults['params_file']
-        assert overrides == {'initial_pose': pose, 'robot_name': name}
+        assert overrides == {'initial_pose': pose, 'robot_name': name, 'autostart': False}
+        change = configure.kwargs['event'].kwargs
+        assert change['transition_id'] == Transition.TRANSITION_CONFIGURE
+        assert change['lifecycle_node_matcher'] == ('matches', node)
+        on = handler.args[0].kwargs
+        assert (on['target_lifecycle_node'], on['start_state'], on['goal_state'],
+                on['handle_once']) == (node, 'configuring', 'inactive', True)
+        [activate] = on['entities']
+        assert activate.kwargs['event'].kwargs['transition_id'] == \
+            Transition.TRANSITION_ACTIVATE
+    context.launch_configurations['activate'] = 'false'
+    assert len(actions[-1].kwargs['function'](context)) == 4  # nodes and configures only
     with pytest.raises(ValueError, match='name:x,y,yaw'):
         launch.parse_robots('tb3_0:1.0,2.0')
 

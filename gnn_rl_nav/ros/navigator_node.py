@@ -188,6 +188,7 @@ class NavigatorNode(LifecycleNode):
         self.shutdown_requested = threading.Event()  # the lifecycle shutdown transition ran
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._clock_seen = (-1, time.monotonic())  # (ROS time [ns], when it last moved [s])
+        self._stall_status_at = -math.inf  # [s] steady: the last status sent for a stalled clock
         self._busy_s = float(os.environ.get(BUSY_TICK_ENV, '0') or 0)
 
         # State written by callbacks and read by the tick, under _lock; times on self._now().
@@ -536,14 +537,25 @@ class NavigatorNode(LifecycleNode):
                                       throttle_duration_sec=LOG_THROTTLE_S)
 
     def _check_clock(self) -> None:
-        """Under sim time: hold the robot while ``/clock`` stands still for CLOCK_STALL_S."""
+        """
+        Under sim time: hold the robot while ``/clock`` stands still for CLOCK_STALL_S.
+
+        The control timer follows ``/clock`` and stands still with it, so the status then
+        comes from here, once a second of steady time (before the first ``/clock`` too).
+        """
         ros_ns, wall = self.get_clock().now().nanoseconds, time.monotonic()
         if ros_ns != self._clock_seen[0]:
             self._clock_seen = (ros_ns, wall)
             self._gate.release('clock')
-        elif wall - self._clock_seen[1] > CLOCK_STALL_S:
-            self._gate.hold('clock', f'/clock has not advanced for {CLOCK_STALL_S:g} s '
-                                     '(use_sim_time)')
+            return
+        if wall - self._clock_seen[1] <= CLOCK_STALL_S:
+            return
+        reason = f'/clock has not advanced for {CLOCK_STALL_S:g} s (use_sim_time)'
+        self._gate.hold('clock', reason)
+        if wall - self._stall_status_at >= 1.0:
+            self._stall_status_at = wall
+            state = 'stopped' if self._lifecycle == 'active' else self._lifecycle
+            self._publish_status(state, reason, None, [], self.get_clock().now().to_msg(), {})
 
     def _snapshot(self, spec: ObservationSpec, now: float) -> tuple:
         """Copy what the tick needs under the lock: goal, odometry, scans (memory filled in)."""
