@@ -63,7 +63,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'navigator = gnn_rl_nav.ros.navigator_node:main',
+            'navigator = gnn_rl_nav.ros.navigator_main:main',
             'fake_robot = gnn_rl_nav.ros.fake_robot_node:main',
             'gnn-rl-nav = gnn_rl_nav.cli:main',
         ],

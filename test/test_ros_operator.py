@@ -216,24 +216,25 @@ def test_goal_heading__turns_to_the_goal_yaw_at_arrival_only_when_asked(ros, shi
                                               'goal_yaw_tolerance': 0.1}),
               '/yaw_off': ((2.0, 2.5, math.pi), {})}
     goals = {'/yaw_on': (-1.0, -2.5), '/yaw_off': (1.0, 2.5)}
+    # Each goal faces back the way its robot came: arriving straight on is pi off.
+    goal_yaws = {'/yaw_on': math.pi, '/yaw_off': 0.0}
     out = start(ros, shipped_policy, robots)
-    goal_yaw = math.pi / 2
     for ns, (robot, _, _) in out.items():
         wait_until(lambda r=robot: r.goal_pub.get_subscription_count() > 0, 10.0, 'a reader')
         msg = PoseStamped()
         msg.header.frame_id = 'map'
         msg.header.stamp = robot.get_clock().now().to_msg()
         msg.pose.position.x, msg.pose.position.y = goals[ns]
-        msg.pose.orientation = conv.quaternion_from_yaw(goal_yaw)
+        msg.pose.orientation = conv.quaternion_from_yaw(goal_yaws[ns])
         robot.goal_pub.publish(msg)
     for ns, (_, _, status) in out.items():
         status.wait_for(lambda m: m['state'] == 'reached', 60.0, what=f'{ns} reached')
     time.sleep(0.5)
     on, off = out['/yaw_on'][0].pose, out['/yaw_off'][0].pose
-    err_on = abs(math.remainder(on[2] - goal_yaw, 2 * math.pi))
-    err_off = abs(math.remainder(off[2] - goal_yaw, 2 * math.pi))
+    err_on = abs(math.remainder(on[2] - goal_yaws['/yaw_on'], 2 * math.pi))
+    err_off = abs(math.remainder(off[2] - goal_yaws['/yaw_off'], 2 * math.pi))
     print(f'heading error at arrival: aligned {err_on:.3f} rad, not aligned {err_off:.3f} rad')
     assert err_on <= 0.1 + 0.05, on  # the tolerance, plus the turn during the last tick
-    assert err_off > 0.5, off  # it arrived heading along its path, not turned
+    assert err_off > 1.0, off  # it arrived heading along its path, not turned round
     assert math.dist(on[:2], goals['/yaw_on']) <= 0.25
     assert out['/yaw_on'][0].last_cmd() == (0.0, 0.0)

@@ -54,14 +54,19 @@ others). Operator controls (:mod:`gnn_rl_nav.ros.operator_controls`): ``navigato
 Time: every time and timeout is on the node's clock: the steady clock, or the simulated one
 under ``use_sim_time`` (then the control timer follows ``/clock``; the watchdog stays on the
 steady clock and stops the robot when ``/clock`` stands still for ``CLOCK_STALL_S``).
+
+Why one file of ~800 lines: the node is one object whose callbacks (sensors, goals, the tick,
+the watchdog, the lifecycle transitions, the operator's controls) share its state under one
+lock, and the invariants of that lock are easiest to check in one place. Everything that stands
+alone lives elsewhere: parameters (``navigator_params``), the pipeline (``navigator_pipeline``),
+the program and its signals (``navigator_main``), pose input, fleet reader, operator controls,
+health output, QoS, conversions, and the ROS-free core.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import signal
-import sys
 import threading
 import time
 
@@ -69,15 +74,11 @@ from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
 from rcl_interfaces.msg import SetParametersResult
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
@@ -112,7 +113,7 @@ from gnn_rl_nav.ros.navigator_pipeline import (  # noqa: F401 - resolve_policy_f
     resolve_policy_file,
 )
 from gnn_rl_nav.ros.operator_controls import OperatorControls
-from gnn_rl_nav.ros.params import check_command_line, describe, unknown_parameter_error
+from gnn_rl_nav.ros.params import describe, unknown_parameter_error
 from gnn_rl_nav.ros.pose_input import POSE_PARAMETER_NAMES, PoseInput
 from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module import
     CMD_QOS,
@@ -805,69 +806,3 @@ class NavigatorNode(LifecycleNode):
         if self._gate.moving or self._goal is not None:
             self._gate.stop()
             self._cmd_pub.wait_for_all_acked(Duration(seconds=SHUTDOWN_ACK_S))
-
-
-def _fatal(text: str) -> None:
-    """One line on stderr, as rclpy's logger would print it, and nothing else."""
-    print(f'[FATAL] [{NODE_NAME}]: cannot start: {text}', file=sys.stderr, flush=True)
-
-
-def main(args=None) -> int:
-    """Entry point of ``ros2 run gnn_rl_nav navigator``; returns the exit status."""
-    problem = check_command_line(sys.argv if args is None else args, NODE_NAME)
-    if problem:
-        _fatal(problem)
-        return EXIT_CODE_CONFIG
-    # rclpy's signal handlers shut the context down before the robot could be told to stop:
-    # SIGINT and SIGTERM only wake the main thread; it sends the zero, then shuts down.
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rcl's RCLError on arguments it cannot parse
-        _fatal(str(exc).split(', at ')[0].removeprefix('failed to initialize rcl: '))
-        return EXIT_CODE_CONFIG
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, _frame: stop.set())
-    node = spinner = None
-    executor = MultiThreadedExecutor(num_threads=6)
-    try:
-        try:
-            node = NavigatorNode()
-        except PolicyFileError as exc:
-            _fatal(str(exc))
-            return 1
-        except (ConfigError, ParameterException, ValueError) as exc:
-            _fatal(str(exc).splitlines()[0])
-            return EXIT_CODE_CONFIG
-        executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
-        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive() \
-                and not node.shutdown_requested.is_set():
-            pass
-        if node.shutdown_requested.is_set():
-            time.sleep(SHUTDOWN_ACK_S)  # the shutdown transition's service answer goes out
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            try:
-                node.stop_robot()
-            except Exception:  # noqa: BLE001 - the context may already be shut down
-                pass
-        if spinner is not None:
-            # The zero is out (acknowledged, or SHUTDOWN_ACK_S passed) and the gate sends
-            # nothing else. Tearing down the executor (a tick may be in flight), the DDS
-            # entities and the interpreter (torch, casadi) takes seconds on a busy robot:
-            # leave now; the others see this participant go when its lease ends.
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

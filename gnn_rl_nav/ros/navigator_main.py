@@ -1,0 +1,99 @@
+"""
+The ``navigator`` program: ``ros2 run gnn_rl_nav navigator`` starts :func:`main`.
+
+It checks the command line (unknown parameters, params files, YAML, namespace, remaps: one line
+and exit 2), starts rclpy without its signal handlers, builds the
+:class:`~gnn_rl_nav.ros.navigator_node.NavigatorNode` (a policy file it cannot use: exit 1,
+naming it) and spins it on a multi-threaded executor. SIGINT and SIGTERM only wake the main
+thread, which sends the zero and leaves within a second; so does the lifecycle's shutdown
+transition.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from gnn_rl_nav.core.settings import PolicyFileError
+from gnn_rl_nav.ros.navigator_node import (
+    ConfigError,
+    EXIT_CODE_CONFIG,
+    NavigatorNode,
+    NODE_NAME,
+    SHUTDOWN_ACK_S,
+)
+from gnn_rl_nav.ros.params import check_command_line
+
+
+def _fatal(text: str) -> None:
+    """One line on stderr, as rclpy's logger would print it, and nothing else."""
+    print(f'[FATAL] [{NODE_NAME}]: cannot start: {text}', file=sys.stderr, flush=True)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run gnn_rl_nav navigator``; returns the exit status."""
+    problem = check_command_line(sys.argv if args is None else args, NODE_NAME)
+    if problem:
+        _fatal(problem)
+        return EXIT_CODE_CONFIG
+    # rclpy's signal handlers shut the context down before the robot could be told to stop:
+    # SIGINT and SIGTERM only wake the main thread; it sends the zero, then shuts down.
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's RCLError on arguments it cannot parse
+        _fatal(str(exc).split(', at ')[0].removeprefix('failed to initialize rcl: '))
+        return EXIT_CODE_CONFIG
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.set())
+    node = spinner = None
+    executor = MultiThreadedExecutor(num_threads=6)
+    try:
+        try:
+            node = NavigatorNode()
+        except PolicyFileError as exc:
+            _fatal(str(exc))
+            return 1
+        except (ConfigError, ParameterException, ValueError) as exc:
+            _fatal(str(exc).splitlines()[0])
+            return EXIT_CODE_CONFIG
+        executor.add_node(node)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive() \
+                and not node.shutdown_requested.is_set():
+            pass
+        if node.shutdown_requested.is_set():
+            time.sleep(SHUTDOWN_ACK_S)  # the shutdown transition's service answer goes out
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            try:
+                node.stop_robot()
+            except Exception:  # noqa: BLE001 - the context may already be shut down
+                pass
+        if spinner is not None:
+            # The zero is out (acknowledged, or SHUTDOWN_ACK_S passed) and the gate sends
+            # nothing else. Tearing down the executor (a tick may be in flight), the DDS
+            # entities and the interpreter (torch, casadi) takes seconds on a busy robot:
+            # leave now; the others see this participant go when its lease ends.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
