@@ -44,6 +44,8 @@
     # pose source (gnn_rl_nav/ros/pose_input.py)
     pose_source: odom                 # odom | localization (fixes correct odometry) (r/o)
     localization_topic: amcl_pose     # PoseWithCovarianceStamped fixes (slam_toolbox: pose)
+    localization_input: topic         # topic | tf (world_frame -> tf_base_frame; needs tf2_ros)
+    tf_base_frame: base_footprint     # the robot frame in TF (localization_input tf)
     localization_timeout_s: 5.0       # [s] longest motion without a fix before stopping
     max_dead_reckoning_m: 2.0         # [m] longest distance without a fix before stopping
     localization_history_s: 5.0       # [s] odometry kept to place a late fix at its stamp

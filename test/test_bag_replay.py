@@ -104,7 +104,11 @@ def test_replay__plays_the_bytes_with_recorded_timing_offered_qos_remap_and_cloc
     assert proc.wait(timeout=30.0) == 0, proc.output()
     _, goal = goals.wait_for(timeout=5.0)
     assert goal.pose.position.x == 1.0
-    wait_until(lambda: len(scans) == 10 and len(odoms) == 40, 5.0, 'every message')
+    try:
+        wait_until(lambda: len(scans) == 10 and len(odoms) == 40, 5.0, 'every message')
+    except AssertionError as exc:
+        raise AssertionError(f'{exc}: {len(scans)} of 10 scans, {len(odoms)} of 40 odometry '
+                             'messages') from None
     assert [b for _, b in scans] == recorded['/tb3_0/scan']
     assert [b for _, b in odoms] == recorded['/tb3_0/odom']
     gaps = [b[0] - a[0] for a, b in zip(scans[:-1], scans[1:], strict=True)]

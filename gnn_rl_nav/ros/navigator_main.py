@@ -55,7 +55,6 @@ def main(args=None) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, _frame: stop.set())
     node = spinner = None
-    executor = MultiThreadedExecutor(num_threads=6)
     try:
         try:
             node = NavigatorNode()
@@ -65,6 +64,11 @@ def main(args=None) -> int:
         except (ConfigError, ParameterException, ValueError) as exc:
             _fatal(str(exc).splitlines()[0])
             return EXIT_CODE_CONFIG
+        # One thread per callback group (the tick, the sensors and controls, the default group:
+        # parameters, lifecycle, /clock, health); the watchdog and the fleet reader are threads
+        # of their own. (rclpy's experimental EventsExecutor has no guard conditions, and with
+        # the tick run from the scan callback instead it stopped after the first status.)
+        executor = MultiThreadedExecutor(num_threads=3)
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()

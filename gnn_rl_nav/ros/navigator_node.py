@@ -20,9 +20,10 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   while odometry is fresh).
 
 Threads (a MultiThreadedExecutor): the control tick (timer at ``control_rate_hz``, and at once
-on each scan with ``tick_on_scan``) has its own callback group; sensors and goals another; the
-watchdog a third; the fleet states have a reader thread of their own, outside the executor (a
-flood cannot delay the sensors, nor hide a real neighbour behind its backlog). Callbacks
+on each scan with ``tick_on_scan``) has its own callback group; sensors, goals and the operator's
+controls another; the watchdog is a thread of its own (50 Hz, steady clock); so is the fleet
+states' reader, outside the executor (a flood cannot delay the sensors, nor hide a real
+neighbour behind its backlog). Callbacks
 convert, check with the ROS-free core and store; the tick builds the observation, calls the
 core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on onnxruntime, no torch; or the
 torch checkpoint with ``inference: torch``) and publishes.
@@ -130,7 +131,7 @@ FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
 
 WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often (steady clock)
-CLOCK_STALL_S = 1.0  # [s] of steady time without /clock moving: held (use_sim_time)
+CLOCK_STALL_S = 3.0  # [s] of steady time without /clock moving: held (use_sim_time)
 # [s] after start the robot does not move until a latched /fleet/stop had time to arrive
 # (discovery of its writer); a stop message received meanwhile holds it at once.
 FLEET_STOP_LISTEN_S = 1.0
@@ -229,8 +230,7 @@ class NavigatorNode(LifecycleNode):
         self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS)
         self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
-        tick_group, sensor_group, watchdog_group = (
-            MutuallyExclusiveCallbackGroup() for _ in range(3))
+        tick_group, sensor_group = (MutuallyExclusiveCallbackGroup() for _ in range(2))
         self.create_subscription(LaserScan, 'scan', self._on_scan, SENSOR_QOS,
                                  callback_group=sensor_group)
         self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_QOS,
@@ -259,13 +259,17 @@ class NavigatorNode(LifecycleNode):
                                         callback_group=tick_group)
         self._scan_ready = self.create_guard_condition(self._on_scan_ready,
                                                        callback_group=tick_group)
-        # The watchdog on the steady clock whatever the node's: it must run when /clock stops.
-        self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog, clock=steady,
-                          callback_group=watchdog_group)
+        # The watchdog: a thread of its own on the steady clock, outside the executor (it
+        # must run when a tick hangs or /clock stops; and 50 executor wakes a second would
+        # cost more CPU than the control itself).
+        self._watchdog_stop = threading.Event()
+        self._watchdog = threading.Thread(target=self._watchdog_loop, name='watchdog',
+                                          daemon=True)
         # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py);
         # before the node's parameter callback: declaring a parameter runs it.
         self._health = HealthOutput(self, self._operator_view, self._pose_input, now=self._now)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._watchdog.start()
         self.get_logger().info(
             f'{settings.robot_name}: {settings.navigator.method}, {settings.robot_model} limits '
             f'{settings.robot.max_lin_vel:g} m/s {settings.robot.max_ang_vel:g} rad/s, '
@@ -512,6 +516,7 @@ class NavigatorNode(LifecycleNode):
         self.get_logger().info(f'new goal ({goal[0]:.2f}, {goal[1]:.2f})')
 
     def destroy_node(self) -> None:
+        self._watchdog_stop.set()
         self._fleet.close()
         super().destroy_node()
 
@@ -524,6 +529,16 @@ class NavigatorNode(LifecycleNode):
     def _on_scan_ready(self) -> None:
         self._tick()
         self._timer.reset()
+
+    def _watchdog_loop(self) -> None:
+        while not self._watchdog_stop.wait(WATCHDOG_PERIOD_S):
+            try:
+                self._on_watchdog()
+            except Exception as exc:  # noqa: BLE001 - the watchdog must outlive a bad call
+                if not self.context.ok():
+                    return
+                self.get_logger().error(f'watchdog: {exc!r}',
+                                        throttle_duration_sec=LOG_THROTTLE_S)
 
     def _on_watchdog(self) -> None:
         if self._sim_time:

@@ -59,6 +59,12 @@ POSE_PARAMETERS: tuple[ParamSpec, ...] = (
               'localization_topic correct the odometry (read only)', choices=POSE_SOURCES),
     ParamSpec('localization_topic', 'amcl_pose',
               'PoseWithCovarianceStamped fixes, relative (slam_toolbox: pose) (read only)'),
+    ParamSpec('localization_input', 'topic',
+              "where pose_source localization takes its fixes: 'topic' (localization_topic) or "
+              "'tf' (world_frame -> tf_base_frame looked up in tf2; needs tf2_ros) (read only)",
+              choices=('topic', 'tf')),
+    ParamSpec('tf_base_frame', 'base_footprint',
+              "the robot's frame in TF (localization_input tf) (read only)"),
     ParamSpec('localization_timeout_s', _LOC.fix_timeout_s,
               'longest motion without a localization fix before the robot stops [s]',
               0.1, 600.0),
@@ -71,7 +77,7 @@ POSE_PARAMETERS: tuple[ParamSpec, ...] = (
               "blend a fix with the odometry's prediction by their variances; false: a fix "
               'replaces the pose'),
 )
-READ_ONLY = ('pose_source', 'localization_topic')
+READ_ONLY = ('pose_source', 'localization_topic', 'localization_input', 'tf_base_frame')
 POSE_PARAMETER_NAMES = tuple(p.name for p in POSE_PARAMETERS)
 
 
@@ -141,7 +147,15 @@ class PoseInput:
         seed = tuple(initial_pose) if self.settings.pose_source == 'odom' else None
         self.estimator = PoseEstimator(self.settings, seed)
         self.bad_fixes = 0  # messages that could not be read
-        if self.settings.pose_source == 'localization':
+        self.tf_source = None
+        if self.settings.pose_source == 'localization' and values['localization_input'] == 'tf':
+            from gnn_rl_nav.ros.tf_pose import TfPoseSource
+
+            base = str(values['tf_base_frame']).strip() or 'base_footprint'
+            self.topic = f'tf ({world_frame} -> {base})'
+            self.tf_source = TfPoseSource(node, world_frame, base, self._apply_fix,
+                                          callback_group=callback_group)
+        elif self.settings.pose_source == 'localization':
             node.create_subscription(PoseWithCovarianceStamped, self.topic, self._on_fix,
                                      FIX_QOS, callback_group=callback_group)
         node.create_subscription(PoseWithCovarianceStamped, INITIALPOSE_TOPIC,
@@ -208,8 +222,11 @@ class PoseInput:
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         fix = self._read(msg, self.topic)
-        if fix is None:
-            return
+        if fix is not None:
+            self._apply_fix(fix)
+
+    def _apply_fix(self, fix: PoseFix) -> None:
+        """Hand one fix (a message's, or a TF lookup's) to the estimator."""
         now = self._now()
         with self._lock:
             if not math.isfinite(fix.stamp):

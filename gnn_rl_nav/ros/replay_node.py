@@ -11,8 +11,9 @@ its publishers offered, and with namespaces remapped (``remap_namespaces:=['/tb3
 The node ends (exit status 0) at the end of the bag unless it loops; a broken bag ends it at
 start-up (exit status 1) with an error naming the file and the fault, and so does a topic whose
 message type is not installed here (leave it out with ``exclude_topics`` or choose ``topics``).
-``wait_for_subscribers`` holds the playback until the named topics have readers (so nothing is
-lost to discovery).
+``wait_for_subscribers`` holds the playback until the named topics have readers, and then
+``DISCOVERY_SETTLE_S`` more: a writer sees a reader before that reader has matched the writer,
+and a best-effort sample sent in between is lost (so nothing is lost to discovery).
 
 Parameters: :data:`PARAMETERS` (the names of the single-table node before the split, without
 their ``replay:`` prefix in the descriptions).
@@ -31,6 +32,9 @@ from gnn_rl_nav.ros.bag import BagError, BagReader, playback_qos, qos_name
 from gnn_rl_nav.ros.fake_common import FakeRobotNode
 from gnn_rl_nav.ros.params import ParamSpec
 from gnn_rl_nav.ros.qos import CLOCK_QOS
+
+# [s] after every waited-for topic has a reader: time for those readers to match the writers
+DISCOVERY_SETTLE_S = 0.5
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('bag', '', 'bag directory (metadata.yaml + .mcap) or a bare .mcap file'),
@@ -183,6 +187,7 @@ class ReplayEngine:
         while True:
             waiting = [t for t, p in pubs.items() if p.get_subscription_count() == 0]
             if not waiting:
+                self._stop.wait(DISCOVERY_SETTLE_S)  # the readers match the writers too
                 return
             if time.monotonic() > deadline:
                 raise TimeoutError(f'no subscriber on {waiting} after '
