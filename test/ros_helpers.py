@@ -489,10 +489,26 @@ class Ros:
             session.close()
 
 
-def __getattr__(name: str):
-    """Return the fixtures that moved to ``conftest.py`` (old ``from ros_helpers import``)."""
-    if name in ('ros', 'untrained_policy', 'shipped_policy'):
-        import conftest
+def start_robots(ros: Ros, policy, robots: dict, timeout: float = 120.0, **params) -> dict:
+    """
+    Start stand-ins and navigators for ``robots`` (namespace -> (world, start pose, kwargs)).
 
-        return getattr(conftest, name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
+    ``kwargs`` go to the stand-in, except ``params``: extra navigator parameters of that robot
+    (``params`` here: of every robot). A ``None`` world starts no stand-in.
+
+    :return: namespace -> (stand-in, process, status recorder), once every status is up.
+    """
+    out = {}
+    for ns, (world, pose, kwargs) in robots.items():
+        kwargs = dict(kwargs)
+        extra = kwargs.pop('params', {})
+        robot = ros.stand_in(world, ns, pose, **kwargs) if world is not None else None
+        status = ros.session.status(ns)
+        p = {'method': PLUMBING_METHOD, 'policy': str(policy), 'initial_pose': list(pose),
+             **params, **extra}
+        out[ns] = (robot, ros.navigator(ns, p), status)
+    for ns, (_, proc, status) in out.items():
+        wait_until(lambda s=status, p=proc: s.last() is not None or not p.alive(),
+                   timeout, f'the first status of {ns}')
+        assert proc.alive(), proc.output()
+    return out

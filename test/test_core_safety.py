@@ -61,6 +61,26 @@ def test_scan_memory__fills_no_return_beams_with_remembered_points_in_the_odomet
     assert mem.fill(EMPTY, (0.3, 0.0, math.pi / 2), 3.5)[1] == 0  # aged out
 
 
+def test_scan_memory__a_neighbours_returns_are_not_remembered_so_it_leaves_no_ghost():
+    # A neighbour 1.0 m ahead: the scan's returns there are its body (a disc of R 0.105 m).
+    ang = SPEC.beam_angles()
+    scan = EMPTY.copy()
+    body = np.abs(np.remainder(ang + math.pi, 2 * math.pi) - math.pi) < 0.1
+    scan[body] = 1.0 - 0.105
+    ghosting = ScanMemory(SPEC, ScanMemorySettings(memory_s=3.0))
+    ghosting.observe(scan, (0.0, 0.0, 0.0), 0.0)
+    aware = ScanMemory(SPEC, ScanMemorySettings(memory_s=3.0))
+    aware.observe(scan, (0.0, 0.0, 0.0), 0.0, neighbours=[(1.0, 0.0)])
+    # It drove away: the next scan has no return there. Without the fleet's state its body
+    # stays as a ghost wall; with it nothing is filled in.
+    assert ghosting.fill(EMPTY, (0.0, 0.0, 0.0), 0.2)[1] > 0
+    assert aware.fill(EMPTY, (0.0, 0.0, 0.0), 0.2)[1] == 0 and len(aware) == 0
+    # a wall beside a neighbour is still remembered
+    both = np.minimum(scan, wall_ahead(2.0))
+    aware.observe(both, (0.0, 0.0, 0.0), 0.3, neighbours=[(1.0, 0.0)])
+    assert len(aware) > 0 and aware.fill(EMPTY, (0.0, 0.0, 0.0), 0.4)[1] > 0
+
+
 def test_scan_memory__a_newer_return_beyond_a_point_clears_it_and_no_return_does_not():
     mem = ScanMemory(SPEC)
     mem.observe(wall_ahead(1.0), (0.0, 0.0, 0.0), 0.0)

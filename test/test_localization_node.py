@@ -8,7 +8,6 @@ pose (plus 1 cm / 0.01 rad of noise) 0.1-0.3 s in the past, as AMCL sends them; 
 on odometry alone. The shared fleet state of ``tb3_0`` stays within 5 cm of the truth and it
 stops where it thinks it is; ``tb3_1``'s belief drifts off by more than that.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 from __future__ import annotations
 
@@ -23,9 +22,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
-from ros_helpers import (  # noqa: F401 - ros and shipped_policy are pytest fixtures
-    ros,
-    shipped_policy,
+from ros_helpers import (
     Tb3StandIn,
     wait_until,
     World,

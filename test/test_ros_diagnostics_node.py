@@ -6,7 +6,6 @@ publishes one ``DiagnosticStatus`` named ``gnn_rl_nav: <robot>`` that names the 
 hears and turns to ERROR when its scan stops; its markers show its footprint where it stands,
 the ``d_safe`` ring, the neighbour by name, and the paths once it has a goal.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 from __future__ import annotations
 
@@ -15,10 +14,8 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
-from ros_helpers import (  # noqa: F401 - ros and untrained_policy are pytest fixtures
+from ros_helpers import (
     PLUMBING_METHOD,
-    ros,
-    untrained_policy,
     wait_until,
     World,
 )

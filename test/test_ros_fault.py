@@ -6,7 +6,6 @@ process (:class:`ros_helpers.Tb3StandIn`: LDS-01 scans at 5 Hz, odometry integra
 commands). Cases that need the same set-up run in parallel robots of one test (their own
 namespaces and worlds) to keep the suite short; the README's fault table lists them.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import math
 import signal
@@ -19,15 +18,13 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from ros_helpers import (  # noqa: F401 - pytest fixtures
+from ros_helpers import (
     MAX_ANG_VEL,
     MAX_LIN_VEL,
     NAVIGATOR,
     ParamClient,
     PLUMBING_METHOD,
-    ros,
-    shipped_policy,
-    untrained_policy,
+    start_robots,
     wait_until,
     World,
 )
@@ -42,25 +39,8 @@ WALL_X = 0.65  # [m] the wall ahead of the blind-sensor robots
 
 
 def start(ros, policy, robots: dict, **params):
-    """
-    Start stand-ins and navigators for ``robots`` (namespace -> (world, start pose, kwargs)).
-
-    :return: namespace -> (stand-in, process, status recorder), once every status is up.
-    """
-    out = {}
-    for ns, (world, pose, kwargs) in robots.items():
-        kwargs = dict(kwargs)
-        extra = kwargs.pop('params', {})
-        robot = ros.stand_in(world, ns, pose, **kwargs) if world is not None else None
-        status = ros.session.status(ns)
-        p = {'method': PLUMBING_METHOD, 'policy': str(policy), 'initial_pose': list(pose),
-             **params, **extra}
-        out[ns] = (robot, ros.navigator(ns, p), status)
-    for ns, (_, proc, status) in out.items():
-        wait_until(lambda s=status, p=proc: s.last() is not None or not p.alive(),
-                   START_TIMEOUT, f'the first status of {ns}')
-        assert proc.alive(), proc.output()
-    return out
+    """Start ``robots`` (namespace -> (world, start pose, stand-in kwargs)); see start_robots."""
+    return start_robots(ros, policy, robots, START_TIMEOUT, **params)
 
 
 def moving(cmd) -> bool:

@@ -16,7 +16,7 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 import pytest
-from ros_helpers import PLUMBING_METHOD, wait_until, World
+from ros_helpers import PLUMBING_METHOD, start_robots, wait_until, World
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
@@ -46,19 +46,10 @@ def call(node, srv_type, name: str, request, timeout: float = 20.0):
 
 
 def start(ros, policy, robots: dict, **params):
-    """Start stand-ins and navigators (namespace -> (start pose, extra params)); wait for them."""
-    out = {}
-    for ns, (pose, extra) in robots.items():
-        robot = ros.stand_in(World.room(), ns, pose)
-        status = ros.session.status(ns)
-        p = {'method': PLUMBING_METHOD, 'policy': str(policy), 'initial_pose': list(pose),
-             **params, **extra}
-        out[ns] = (robot, ros.navigator(ns, p), status)
-    for ns, (_, proc, status) in out.items():
-        wait_until(lambda s=status, p=proc: s.last() is not None or not p.alive(),
-                   START_TIMEOUT, f'the first status of {ns}')
-        assert proc.alive(), proc.output()
-    return out
+    """Start robots (namespace -> (start pose, extra params)), each in an empty room of its own."""
+    return start_robots(ros, policy, {ns: (World.room(), pose, {'params': extra})
+                                      for ns, (pose, extra) in robots.items()},
+                        START_TIMEOUT, **params)
 
 
 def first_zero_after(robot, t: float, timeout: float = 5.0) -> float:

@@ -5,7 +5,6 @@ A stub ``torch`` module that raises ImportError comes first on the navigator's P
 any ``import torch`` in the process fails, as it would on a robot without torch; the node runs
 the shipped ``.onnx`` (``inference: auto``) against a Turtlebot3 stand-in over DDS.
 """
-# ruff: noqa: F811 - the fixtures imported from ros_helpers are test arguments
 
 import math
 import os
@@ -13,9 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from ros_helpers import (  # noqa: F401 - ros and shipped_policy are pytest fixtures
-    ros,
-    shipped_policy,
+from ros_helpers import (
     wait_until,
     World,
 )

@@ -10,7 +10,9 @@ space. Physics and memory can:
   through it, or saw it again), never by "no return", and ages out after ``memory_s``. At each
   tick the remembered points fill the beams of the newest frame that read "no return"
   (:meth:`ScanMemory.fill`), so the APF and the refinement, which take their obstacle points from
-  the newest frame, see them too. Beams with a return keep it.
+  the newest frame, see them too. Beams with a return keep it. Returns within ``dynamic_radius``
+  of a neighbour's position (the fleet's states at that scan) are not remembered: a robot
+  drives on, and its returns would stay behind as a ghost.
 * A scan that loses every return right after a scan with a return closer than ``fault_range``
   is a sensor fault (:attr:`ScanCheck.fault`): nothing within ``fault_range`` of a robot moving at
   a quarter metre per second can leave the sensor's reach in one scan period. The fault latches
@@ -41,9 +43,12 @@ class ScanMemorySettings:
     memory_s: float = 3.0  # [s] a remembered return ages out after this
     fault_range: float = 2.5  # [m] every return lost right after one this close: sensor fault
     clear_margin: float = 0.05  # [m] a newer return this far behind a point still clears it
+    # [m] returns this close to a neighbour's centre are its body, not remembered (a burger's
+    # R 0.105 m, plus the neighbour's motion in a late state and the LiDAR's noise)
+    dynamic_radius: float = 0.35
 
     def __post_init__(self) -> None:
-        for name in ('memory_s', 'fault_range', 'clear_margin'):
+        for name in ('memory_s', 'fault_range', 'clear_margin', 'dynamic_radius'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value}')
@@ -87,13 +92,15 @@ class ScanMemory:
         self.fault, self.reason = False, ''
 
     # -- one scan in ------------------------------------------------------------------------
-    def observe(self, beams: np.ndarray, pose, now: float) -> ScanCheck:
+    def observe(self, beams: np.ndarray, pose, now: float, neighbours=None) -> ScanCheck:
         """
         Take one scan: check it for blindness, clear and add points (when ``pose`` is known).
 
         :param beams: (beams,) ranges [m], policy convention.
         :param pose: odometry-frame pose of the robot when the scan was taken, or None.
         :param now: its time [s] (any monotonic clock, the same for every call).
+        :param neighbours: (M, 2) the neighbours' centres in the odometry frame [m] at that
+            time, or None; returns within ``dynamic_radius`` of one are not remembered.
         """
         beams = np.asarray(beams, dtype=np.float64)
         hit = beams < self.spec.range_max - NO_RETURN_EPS
@@ -115,6 +122,11 @@ class ScanMemory:
             ang = self._angles[hit] + yaw
             r = beams[hit]
             new = np.stack((x + r * np.cos(ang), y + r * np.sin(ang)), -1)
+            if neighbours is not None and len(neighbours):
+                centres = np.asarray(neighbours, dtype=np.float64).reshape(-1, 2)
+                near = np.hypot(*(new[:, None, :] - centres[None]).transpose(2, 0, 1))
+                static = (near > self.settings.dynamic_radius).all(axis=1)
+                new, count = new[static], int(static.sum())
             self._points = np.concatenate((self._points, new))[-MAX_POINTS:]
             self._times = np.concatenate((self._times, np.full(count, now)))[-MAX_POINTS:]
         return ScanCheck(count, self.fault, self.reason)

@@ -444,7 +444,8 @@ class NavigatorNode(LifecycleNode):
             if self._scans is None or self._memory is None:
                 return  # cleaned up meanwhile
             odom_pose = None if self._odom is None else self._odom[0]
-            check = self._memory.observe(beams, odom_pose, taken)
+            others = self._neighbours_in_odom(odom_pose, pipe.settings)
+            check = self._memory.observe(beams, odom_pose, taken, others)
             self._scans.push(beams)
             self._scan_stamp = conv.stamp_to_sec(msg.header.stamp)
         if check.fault:
@@ -454,6 +455,24 @@ class NavigatorNode(LifecycleNode):
         self._gate.mark('scan', taken)
         if pipe.settings.tick_on_scan:
             self._scan_ready.trigger()
+
+    def _neighbours_in_odom(self, odom_pose, s: NodeSettings):
+        """Return the fleet's neighbours in the odometry frame (for the scan memory), or None."""
+        world = self._pose_input.world_pose() if odom_pose is not None else None
+        if world is None or s.memory.memory_s <= 0:
+            return None
+        near = self._fleet.neighbours(world[:2])
+        if not near:
+            return None
+        # world -> robot frame (world pose) -> odometry frame (odometry pose), same instant
+        cw, sw = math.cos(world[2]), math.sin(world[2])
+        co, so = math.cos(odom_pose[2]), math.sin(odom_pose[2])
+        out = []
+        for n in near:
+            dx, dy = n.pose[0] - world[0], n.pose[1] - world[1]
+            rx, ry = cw * dx + sw * dy, -sw * dx + cw * dy
+            out.append((odom_pose[0] + co * rx - so * ry, odom_pose[1] + so * rx + co * ry))
+        return out
 
     def _on_odom(self, msg: Odometry) -> None:
         arrival = self._now()
