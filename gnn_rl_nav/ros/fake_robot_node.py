@@ -21,6 +21,7 @@ import sys
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from gnn_rl_nav.ros.bag import BagError
@@ -74,6 +75,11 @@ def main(args=None) -> int:
         code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except _rclpy.RCLError:
+        # Ctrl-C shuts the context down, and a callback publishing at that moment fails:
+        # that is the end of the run, not an error (anything else is).
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.close()
