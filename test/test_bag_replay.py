@@ -10,7 +10,6 @@ The ``fake_robot`` node in ``replay`` mode over real DDS, and the replay regress
   parameters it was recorded with reproduces the recorded commands (tolerance below).
 """
 
-import bisect
 import contextlib
 import json
 import math
@@ -205,21 +204,25 @@ def _ticks(statuses: list, cmds: list) -> dict:
     First status per scan (its scan-triggered tick) with the cmd_vel sent in that tick.
 
     :param statuses: (time [s], status dict) in arrival order.
-    :param cmds: (time [s], (v, w)) in arrival order; the tick's command is the nearest one.
+    :param cmds: (header stamp [s], (v, w)): a tick's cmd_vel carries the tick's stamp, the
+        status's ``stamp`` (pairing by arrival time picked a neighbouring tick's command on a
+        loaded machine).
     :return: scan stamp -> (status, (v, w)).
     """
-    times = [t for t, _ in cmds]
+    by_stamp = {round(stamp, 6): cmd for stamp, cmd in cmds}
     out = {}
-    for t, s in statuses:
+    for _, s in statuses:
         stamp = s.get('scan_stamp')
-        if s.get('cmd') is None or stamp is None or stamp in out or not times:
+        if s.get('cmd') is None or stamp is None or stamp in out or s.get('stamp') is None:
             continue
-        i = bisect.bisect_left(times, t)
-        near = min((j for j in (i - 1, i) if 0 <= j < len(times)),
-                   key=lambda j: abs(times[j] - t))
-        if abs(times[near] - t) < 0.03:
-            out[stamp] = (s, cmds[near][1])
+        cmd = by_stamp.get(round(s['stamp'], 6))
+        if cmd is not None:
+            out[stamp] = (s, cmd)
     return out
+
+
+def _stamped_cmd(msg: TwistStamped) -> tuple:
+    return conv.stamp_to_sec(msg.header.stamp), conv.twist_from_msg(msg)
 
 
 def _bag_topic(reader, topic: str, msg_type):
@@ -254,14 +257,13 @@ def replay_regression(ros, bag: Path, policy: Path, robot_index: int = 0) -> dic
     ns = f"/{robot['name']}"
     rec_status = [(t, NavigatorStatus.from_json(m.data).to_dict()) for t, m in
                   _bag_topic(reader, f'{ns}/navigator/status', String)]
-    rec_cmds = [(t, conv.twist_from_msg(m)) for t, m in
+    rec_cmds = [_stamped_cmd(m) for _, m in
                 _bag_topic(reader, f'{ns}/cmd_vel', TwistStamped)]
     recorded = _ticks(rec_status, rec_cmds)
     assert len(recorded) > 20, 'the bag has navigating ticks'
 
     status = ros.session.status(ns)
-    cmds = ros.session.record(TwistStamped, f'{ns}/cmd_vel', RELIABLE,
-                              convert=conv.twist_from_msg)
+    cmds = ros.session.record(TwistStamped, f'{ns}/cmd_vel', RELIABLE, convert=_stamped_cmd)
     # On the bag's clock: the recorded fleet states carry the recording's stamps, which the
     # navigator's fleet filter refuses as stale on the wall clock.
     nav = ros.navigator(ns, {**run['navigator_params'], 'policy': str(policy),
@@ -274,7 +276,7 @@ def replay_regression(ros, bag: Path, policy: Path, robot_index: int = 0) -> dic
                   wait_for_subscribers=[f'{ns}/scan', f'{ns}/odom', f'{ns}/goal_pose'])
     assert proc.wait(timeout=180.0) == 0, proc.output()
     wait_until(lambda: status.last()['state'] in ('reached', 'stopped'), 5.0, 'the end')
-    replayed = _ticks(status.items(), cmds.items())
+    replayed = _ticks(status.items(), cmds.messages())
     interrupt(nav)
 
     same, diffs = [], []
