@@ -21,21 +21,29 @@ are no longer active.
   privileged information: the neighbours' true positions and velocities and the static
   obstacles as polygons (circles as circumscribed polygons, boxes, and the map's walls as four
   boxes outside the border); the LiDAR is not used. Agents have radius R_s plus ``margin``;
-  the preferred velocity points at the goal at full speed. A robot that reached its goal or
+  the preferred velocity points at the goal at full speed, plus a small perturbation against
+  symmetric deadlocks drawn once per robot and episode. A robot that reached its goal or
   collided stops for good, so it becomes a static polygon (ORCA would otherwise expect it to
   take half of every avoidance manoeuvre) and its agent is parked far away.
   Under a realism profile other than ``ideal`` (:mod:`gnn_rl_nav.sim.realism`) ORCA sees what a
   deployed ORCA robot would: its own believed pose (odometry drift), the neighbours' states as
   they last reached it (late, lossy, their believed poses; a finished robot is a neighbour that
   stands still) and still the true obstacle polygons; it decides only at its own control ticks.
+  A neighbour's state is moved on by its velocity from its stamp to the decision (a 0.1 s old
+  state is 2 cm behind at 0.22 m/s, a third of the 6 cm the two agent margins leave).
   Each deciding robot makes one RVO2 query on its own view: one simulator per world holds the
   robot and its ``max_neighbors`` nearest neighbours of that view, and only the robot's new
   velocity is read.
 
 Both turn the desired holonomic velocity ``u`` into a unicycle command: with the heading error
-``e`` between ``u`` and the robot's heading, ``w = clip(heading_gain * e, +-max_ang_vel)`` and
-``v = clip(|u| cos e, 0, max_lin_vel)`` (the robot never reverses; it turns in place toward a
-velocity behind it).
+``e`` between ``u`` and the robot's heading, ``w = clip(heading_gain * e, +-max_ang_vel)``. APF
+drives at ``v = clip(|u| cos e, 0, max_lin_vel)`` (the robot never reverses; it turns in place
+toward a velocity behind it). ORCA's guarantees hold only for the velocity ``u`` itself, and a
+unicycle can drive only along its heading: ``|u| cos e`` along a heading that still points at a
+wall or a neighbour leaves ORCA's permitted half-planes (it ran robots into thin walls under
+``ideal``). So ORCA drives at the speed along the heading of the middle of the step nearest the
+projection of ``u`` that satisfies the robot's ORCA lines of this step (:func:`heading_speed`;
+0, a turn in place, when none does).
 """
 
 from __future__ import annotations
@@ -193,6 +201,8 @@ class OrcaSettings:
     perturb: float = 0.05  # [m/s] random preferred-velocity perturbation (breaks symmetry)
     seed: int = 0  # of the perturbation's generator
     heading_gain: float = 10.0  # [1/s] 1/dt: turn to the ORCA heading in one step if possible
+    kinematic: bool = True  # drive only at speeds along the heading that ORCA's half-planes allow
+    extrapolate: bool = True  # move late neighbour states on by their velocity to decision time
     robot_radius: float = BURGER.radius  # [m] R_s
     max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
     max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
@@ -206,6 +216,81 @@ class OrcaSettings:
                 or self.circle_sides < 3:
             raise ValueError('OrcaSettings needs margin >= 0, perturb >= 0, max_neighbors >= 1, '
                              'circle_sides >= 3')
+
+
+def _det(ax: float, ay: float, bx: float, by: float) -> float:
+    return ax * by - ay * bx
+
+
+def _speed_interval(lines, hx: float, hy: float, lo: float, hi: float, tol: float = 1e-6):
+    """
+    Speeds ``s`` in [lo, hi] whose velocity ``s * (hx, hy)`` satisfies every ORCA half-plane.
+
+    An RVO2 line (point p, direction d) permits the velocities v with ``det(d, p - v) <= 0``
+    (on its left), i.e. ``det(d, p) <= s det(d, h)``: one bound on ``s`` per line.
+
+    :return: (lo, hi), or None when no speed satisfies them all.
+    """
+    for px, py, dx, dy in lines:
+        a, c = _det(dx, dy, hx, hy), _det(dx, dy, px, py)
+        if a > 1e-12:
+            lo = max(lo, (c - tol) / a)
+        elif a < -1e-12:
+            hi = min(hi, (c - tol) / a)
+        elif c > tol:
+            return None
+        if lo > hi:
+            return None
+    return lo, hi
+
+
+def _flat_line(line) -> tuple[float, float, float, float]:
+    """Return an RVO2 line as (px, py, dx, dy), whether the binding nests its parts or not."""
+    if len(line) == 2:
+        (px, py), (dx, dy) = line
+        return px, py, dx, dy
+    return tuple(line)
+
+
+def heading_speed(lines, obstacle_lines: int, hx: float, hy: float, target: float,
+                  max_speed: float) -> float:
+    """
+    Return the unicycle's speed along its heading that keeps ORCA's guarantees.
+
+    A unicycle moves only along its heading ``h``; ORCA's velocity may point elsewhere, and
+    ``|u| cos e`` along ``h`` can lie outside the permitted half-planes (toward a wall or into
+    another robot's half). The robot drives at the speed of ``[0, max_speed]`` nearest
+    ``target`` whose velocity ``s h`` satisfies every line; where the agents' lines leave no
+    such speed (RVO2 itself then had to relax them), the speed within the obstacle lines that
+    violates the agents' lines least; where even the obstacle lines leave none, 0 (turn in
+    place).
+
+    :param lines: the agent's ORCA lines (px, py, dx, dy), the obstacles' lines first.
+    :param obstacle_lines: how many of ``lines`` are the obstacles'.
+    :param hx: unit heading, x [-].
+    :param hy: unit heading, y [-].
+    :param target: [m/s] the wanted speed (the projection of ORCA's velocity on ``h``).
+    :param max_speed: [m/s] the speed limit.
+    """
+    free = _speed_interval(lines[:obstacle_lines], hx, hy, 0.0, max_speed)
+    if free is None:
+        return 0.0
+    lo, hi = free
+    agents = lines[obstacle_lines:]
+    both = _speed_interval(agents, hx, hy, lo, hi)
+    if both is not None:
+        return min(max(target, both[0]), both[1])
+
+    def violation(s: float) -> float:  # the largest violation, convex in s
+        return max(_det(dx, dy, px, py) - s * _det(dx, dy, hx, hy) for px, py, dx, dy in agents)
+
+    for _ in range(30):  # ternary search on the convex violation
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        if violation(m1) <= violation(m2):
+            hi = m2
+        else:
+            lo = m1
+    return 0.5 * (lo + hi)
 
 
 def import_rvo2():
@@ -279,6 +364,7 @@ class OrcaController:
         # Own-view queries: the robot plus its nearest neighbours; one 0.1 s control period.
         agents = min(world.num_robots, s.max_neighbors + 1) if self._views else None
         dt = 0.1 if self._views else world.dt
+        self._period = dt  # [s] one control period: a command is held this long
         for b in range(world.batch):
             sim = self.rvo2.PyRVOSimulator(dt, s.neighbor_dist, s.max_neighbors,
                                            s.time_horizon, s.time_horizon_obst, radius,
@@ -293,7 +379,14 @@ class OrcaController:
             sim.processObstacles()
             self.sims.append(sim)
         self._finished = torch.zeros(world.status.shape, dtype=torch.bool)
-        self._rng = random.Random(s.seed)
+        rng = random.Random(s.seed)
+        # One perturbation per robot and episode: it breaks symmetric deadlocks as well, and a
+        # new one every step would be noise on the unicycle's heading (it chattered, turning
+        # ~3x as far as it drove straight, and its odometry drifted with every turn).
+        self._perturb = []
+        for _ in range(world.batch * world.num_robots):
+            angle, size = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(0.0, s.perturb)
+            self._perturb.append((size * math.cos(angle), size * math.sin(angle)))
 
     def _retire(self, world, b: int, i: int) -> None:
         """Turn a finished robot into a static polygon and park its agent out of the way."""
@@ -325,8 +418,8 @@ class OrcaController:
             self._retire(world, b, i)
         self._finished |= ~active
         act_list = active.tolist()
-        desired = torch.zeros((b_count, n, 2), dtype=torch.float64)
-        out = desired.numpy()
+        cmd = torch.zeros((b_count, n, 2), dtype=torch.float64)
+        out = cmd.numpy()
         for b in range(b_count):
             if not any(act_list[b]):
                 continue
@@ -342,24 +435,39 @@ class OrcaController:
                 dist = math.hypot(gx, gy)
                 pref = min(s.max_lin_vel, dist / world.dt) / max(dist, 1e-9)
                 # As RVO2's examples do: perturb a little against perfectly symmetric deadlocks.
-                angle = self._rng.uniform(0.0, 2.0 * math.pi)
-                size = self._rng.uniform(0.0, s.perturb)
-                sim.setAgentPrefVelocity(i, (gx * pref + size * math.cos(angle),
-                                             gy * pref + size * math.sin(angle)))
+                px, py = self._perturb[b * n + i]
+                sim.setAgentPrefVelocity(i, (gx * pref + px, gy * pref + py))
             sim.doStep()
             for i in range(n):
                 if act_list[b][i]:
-                    out[b, i] = sim.getAgentVelocity(i)
-        # World-frame velocity -> robot frame -> unicycle command.
-        c, sn = torch.cos(world.yaw).double(), torch.sin(world.yaw).double()
-        robot = torch.stack((c * desired[..., 0] + sn * desired[..., 1],
-                             -sn * desired[..., 0] + c * desired[..., 1]), dim=-1)
-        cmd = unicycle_command(robot.reshape(-1, 2), s.heading_gain, s.max_lin_vel,
-                               s.max_ang_vel)
-        cmd = cmd * active.reshape(-1, 1)
+                    out[b, i] = self._command(sim, i, *sim.getAgentVelocity(i), yaw[b][i])
         elapsed = (time.perf_counter() - t0) * 1e3
-        return cmd.to(world.dtype), elapsed, int(active.sum())
+        return cmd.reshape(-1, 2).to(world.dtype), elapsed, int(active.sum())
 
+    def _command(self, sim, agent: int, ux: float, uy: float, yaw: float) -> tuple[float, float]:
+        """
+        Turn ORCA's world-frame velocity ``u`` of one agent into a unicycle command (v, w).
+
+        ``w`` turns toward ``u`` (``heading_gain`` times the heading error, clipped). With
+        ``kinematic`` the speed is :func:`heading_speed` along the heading of the middle of the
+        0.1 s step (the direction the robot's chord takes), checked against the agent's ORCA
+        lines of this step; without it, ``clip(|u| cos e, 0, max_lin_vel)``.
+        """
+        s = self.settings
+        size = math.hypot(ux, uy)
+        if size < 1e-9:
+            return 0.0, 0.0
+        err = math.remainder(math.atan2(uy, ux) - yaw, 2.0 * math.pi)
+        w = min(max(s.heading_gain * err, -s.max_ang_vel), s.max_ang_vel)
+        if not s.kinematic:
+            return min(max(size * math.cos(err), 0.0), s.max_lin_vel), w
+        mid = yaw + 0.5 * w * self._period
+        hx, hy = math.cos(mid), math.sin(mid)
+        target = min(max(ux * hx + uy * hy, 0.0), s.max_lin_vel)
+        count = sim.getAgentNumORCALines(agent)
+        lines = [_flat_line(sim.getAgentORCALine(agent, k)) for k in range(count)]
+        obstacle_lines = count - sim.getAgentNumAgentNeighbors(agent)
+        return heading_speed(lines, obstacle_lines, hx, hy, target, s.max_lin_vel), w
 
     def _act_on_views(self, env) -> tuple[torch.Tensor, float, int]:
         """One RVO2 query per deciding robot on its own (late, lossy) view; see the module."""
@@ -376,6 +484,9 @@ class OrcaController:
         speed = world.vel[bi, ii, 0].double()
         vpos, vvel, valid = env.neighbour_view()
         vpos, vvel, valid = vpos[bi, ii].double(), vvel[bi, ii].double(), valid[bi, ii]
+        if s.extrapolate:  # each state on by its velocity, from its stamp to the decision
+            age = (env.time_s()[:, None, None] - env.view_time)[bi, ii].double()  # (M, N) [s]
+            vpos = vpos + vvel * age[..., None]
         dist = torch.linalg.vector_norm(vpos - pose[:, None, :2], dim=-1)
         far = torch.full_like(dist, math.inf)
         dist = torch.where(valid & (dist <= s.neighbor_dist), dist, far)
@@ -385,9 +496,9 @@ class OrcaController:
         near_vel = vvel.gather(1, near[..., None].expand(-1, -1, 2).long()).tolist()
         near_ok = torch.isfinite(near_d).tolist()
         goal = world.goal[bi, ii].double().tolist()
-        pose_l, speed_l, b_l = pose.tolist(), speed.tolist(), bi.tolist()
+        pose_l, speed_l, b_l, ii_l = pose.tolist(), speed.tolist(), bi.tolist(), ii.tolist()
         agents = min(n, s.max_neighbors + 1)
-        desired = []
+        out = []
         for m, b in enumerate(b_l):
             sim = self.sims[b]
             x, y, yaw = pose_l[m]
@@ -396,10 +507,8 @@ class OrcaController:
             gx, gy = goal[m][0] - x, goal[m][1] - y
             d = math.hypot(gx, gy)
             pref = min(s.max_lin_vel, d / 0.1) / max(d, 1e-9)
-            angle = self._rng.uniform(0.0, 2.0 * math.pi)
-            size = self._rng.uniform(0.0, s.perturb)
-            sim.setAgentPrefVelocity(0, (gx * pref + size * math.cos(angle),
-                                         gy * pref + size * math.sin(angle)))
+            px, py = self._perturb[b * n + ii_l[m]]
+            sim.setAgentPrefVelocity(0, (gx * pref + px, gy * pref + py))
             for j in range(1, agents):
                 if j - 1 < k and near_ok[m][j - 1]:
                     sim.setAgentPosition(j, tuple(near_pos[m][j - 1]))
@@ -410,11 +519,8 @@ class OrcaController:
                 sim.setAgentVelocity(j, v)
                 sim.setAgentPrefVelocity(j, v)  # a neighbour is expected to keep its velocity
             sim.doStep()
-            desired.append(sim.getAgentVelocity(0))
-        u = torch.tensor(desired, dtype=torch.float64)
-        c, sn = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
-        robot = torch.stack((c * u[:, 0] + sn * u[:, 1], -sn * u[:, 0] + c * u[:, 1]), dim=-1)
-        cmd[rows] = unicycle_command(robot, s.heading_gain, s.max_lin_vel, s.max_ang_vel)
+            out.append(self._command(sim, 0, *sim.getAgentVelocity(0), yaw))
+        cmd[rows] = torch.tensor(out, dtype=torch.float64)
         elapsed = (time.perf_counter() - t0) * 1e3
         return cmd.to(world.dtype), elapsed, int(rows.numel())
 
