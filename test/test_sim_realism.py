@@ -86,8 +86,11 @@ def test_ideal__reproduces_the_synchronous_simulator_bit_for_bit():
     # FleetEnv before realism existed (commit b334715): three controllers, 80 steps.
     from gnn_rl_nav.eval.baselines import make_baseline
 
+    # ORCA's controller itself changed since (commit 33463ec: speeds within its constraints,
+    # late states extrapolated, the perturbation drawn once), so its pinned run no longer
+    # applies; APF's controller is the fixture's, and pins the realism layer bit for bit.
     pinned = json.loads(FIXTURE.read_text())
-    for method in ('apf', 'orca'):
+    for method in ('apf',):
         ctl = make_baseline(method, 3)
         sc = make_scenario('train_obstacles', 3, 4, 7, max_steps=80)
         env = FleetEnv(lambda w, s, sc=sc: sc, 3, seed=7, auto_reset=False,

@@ -113,7 +113,7 @@ from gnn_rl_nav.ros.navigator_pipeline import (  # noqa: F401 - resolve_policy_f
     Pipeline,
     resolve_policy_file,
 )
-from gnn_rl_nav.ros.operator_controls import OperatorControls
+from gnn_rl_nav.ros.operator_controls import FLEET_STOP_TOPIC, OperatorControls
 from gnn_rl_nav.ros.params import describe, unknown_parameter_error
 from gnn_rl_nav.ros.pose_input import POSE_PARAMETER_NAMES, PoseInput
 from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module import
@@ -133,8 +133,11 @@ BASE_FRAME = 'base_footprint'
 WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often (steady clock)
 CLOCK_STALL_S = 3.0  # [s] of steady time without /clock moving: held (use_sim_time)
 # [s] after start the robot does not move until a latched /fleet/stop had time to arrive
-# (discovery of its writer); a stop message received meanwhile holds it at once.
-FLEET_STOP_LISTEN_S = 1.0
+# (discovery of its writer); a stop message received meanwhile holds it at once. Once a writer
+# of /fleet/stop is known but its latched message has not come, it waits up to
+# FLEET_STOP_WAIT_S more for it.
+FLEET_STOP_LISTEN_S = 2.0
+FLEET_STOP_WAIT_S = 5.0
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
 SHUTDOWN_ACK_S = 0.3  # [s] longest wait for the base to acknowledge the last zero
@@ -252,6 +255,7 @@ class NavigatorNode(LifecycleNode):
         # cancel / pause / resume and /fleet/stop (ros/operator_controls.py).
         OperatorControls(self, self, callback_group=sensor_group)
         self._listen_until = time.monotonic() + FLEET_STOP_LISTEN_S
+        self._fleet_stop_heard = False
         self._gate.hold('fleet_stop_listen', 'listening for a latched /fleet/stop')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         tick_clock = self.get_clock() if self._sim_time else steady
@@ -361,6 +365,7 @@ class NavigatorNode(LifecycleNode):
         return True, reason
 
     def set_fleet_stop(self, stop: bool, reason: str) -> tuple[bool, str]:
+        self._fleet_stop_heard = True
         if stop:
             self._gate.hold('fleet_stop', reason)
             self._gate.stop()
@@ -563,8 +568,12 @@ class NavigatorNode(LifecycleNode):
         if self._sim_time:
             self._check_clock()
         if self._listen_until is not None and time.monotonic() >= self._listen_until:
-            self._listen_until = None
-            self._gate.release('fleet_stop_listen')
+            waiting = not self._fleet_stop_heard and \
+                time.monotonic() < self._listen_until + FLEET_STOP_WAIT_S and \
+                self.count_publishers(FLEET_STOP_TOPIC) > 0
+            if not waiting:
+                self._listen_until = None
+                self._gate.release('fleet_stop_listen')
         now = self._now()
         if self._gate.watchdog(now):
             reasons = self._gate.holds() + self._gate.stale(now)
