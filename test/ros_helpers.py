@@ -86,6 +86,14 @@ def wait_until(predicate, timeout: float, what: str, poll: float = 0.01):
 
 
 # -- the test process's own ROS --------------------------------------------------------------
+def median_period(items) -> float:
+    """Median time between consecutive arrivals [s] of recorded ``(time, msg)`` items."""
+    times = [t for t, _ in items]
+    gaps = sorted(b - a for a, b in zip(times[:-1], times[1:], strict=True))
+    assert gaps, 'fewer than two messages'
+    return gaps[len(gaps) // 2]
+
+
 class Recorder:
     """Every message of one topic with its arrival time (time.monotonic() [s])."""
 

@@ -19,8 +19,11 @@ def test_bench_fleet__measures_each_navigators_tick_rate_and_overruns(
     assert sorted(result['per_robot']) == ['tb3_0', 'tb3_1']
     assert result['window_s'] > 2.5
     for stats in result['per_robot'].values():
-        assert 8.0 < stats['rate_hz'] < 12.0, stats
+        # The timer's period, whatever a stall of a shared CI machine did to the mean rate (a
+        # 1.3 s stall in a 3 s window took it to 6.9 Hz once); the rate itself is the report's.
+        assert 80.0 < stats['gap_ms_p50'] < 125.0, stats
+        assert 0.0 < stats['rate_hz'] < 12.0, stats
         assert stats['overruns'] >= 0 and stats['tick_ms_p50'] > 0
-    assert result['ticks_total'] > 40
+    assert result['ticks_total'] > 20
     assert set(result['cpu_percent']) == {'fake_world', 'tb3_0', 'tb3_1'}
     assert 'KEEP' in text and 'tb3_1' in text

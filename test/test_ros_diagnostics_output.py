@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import rclpy.node
 from rclpy.parameter import Parameter
-from ros_helpers import isolated_domain, RosSession
+from ros_helpers import isolated_domain, median_period, RosSession
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gnn_rl_nav.core.health import HealthCounters, Level
@@ -69,10 +69,9 @@ def test_health_output__publishes_diagnostics_and_markers_at_their_rates(session
     assert status.name == 'gnn_rl_nav: tb3_0' and status.hardware_id == 'tb3_0'
     t0 = time.monotonic()
     time.sleep(2.0)
-    n_diag = len(diag.messages(since=t0))
-    n_markers = len(markers.messages(since=t0))
-    assert 5 <= n_diag <= 10, n_diag  # 4 Hz for 2 s, loosely: the machine is shared
-    assert 10 <= n_markers <= 18, n_markers  # 8 Hz
+    # Median periods: a stall of a shared machine moves the count in 2 s, not the timers' period.
+    assert 0.2 < median_period(diag.items(since=t0)) < 0.3  # 4 Hz
+    assert 0.1 < median_period(markers.items(since=t0)) < 0.15  # 8 Hz
     last = diag.last().status[0]
     assert level_of(last) is Level.OK, last.message
     values = values_of(last)

@@ -59,9 +59,15 @@ def run_on_sim_clock(ros, tmp_path, time_scale: float, sim_seconds: float) -> tu
 
 
 def tick_rate(statuses: list) -> float:
-    """Ticks per second of simulated time over the statuses (their stamps are sim time)."""
-    first, last = statuses[0], statuses[-1]
-    return (last['ticks'] - first['ticks']) / (last['stamp'] - first['stamp'])
+    """
+    Ticks per second of simulated time (the statuses' stamps are sim time).
+
+    The median over consecutive statuses: a stall of a shared machine is not the timer's rate.
+    """
+    rates = sorted((b['ticks'] - a['ticks']) / (b['stamp'] - a['stamp'])
+                   for a, b in zip(statuses[:-1], statuses[1:], strict=True)
+                   if b['stamp'] > a['stamp'])
+    return rates[len(rates) // 2]
 
 
 @pytest.mark.parametrize('time_scale, sim_seconds', [(0.3, 6.0), (2.0, 30.0)])

@@ -11,7 +11,8 @@ with up to 9 neighbours) for ``--seconds`` after the goals, and measures, from e
 * the achieved tick rate (ticks counted by the node / elapsed time) against the 10 Hz target;
 * overruns (ticks whose compute time exceeded the control period, counted by the node);
 * tick compute time percentiles [ms] (``tick_ms`` of every tick);
-* the largest gap between two consecutive statuses [ms] (a tick that came late).
+* the median and the largest gap between two consecutive statuses [ms] (the median is the
+  timer's period whatever a stall of the machine did; the largest is a tick that came late).
 
 The fleet keeps its rate when every robot achieves at least 95 % of 10 Hz and at most 1 % of
 all ticks overrun (``tick_ms`` is wall time: a tick preempted by another process on a busy
@@ -65,7 +66,7 @@ def window_stats(items: list, t_from: float, t_to: float) -> dict:
     if len(inside) < 2:
         return {'ticks': 0, 'rate_hz': 0.0, 'overruns': None, 'tick_ms_p50': None,
                 'tick_ms_p99': None, 'tick_ms_max': None, 'core_ms_p50': None,
-                'core_ms_p99': None, 'max_gap_ms': None, 'states': []}
+                'core_ms_p99': None, 'gap_ms_p50': None, 'max_gap_ms': None, 'states': []}
     base = before[-1] if before else inside[0]
     t0, s0 = base
     t1, s1 = inside[-1]
@@ -79,6 +80,7 @@ def window_stats(items: list, t_from: float, t_to: float) -> dict:
             'tick_ms_p50': percentile(ms, 50, 2), 'tick_ms_p99': percentile(ms, 99, 2),
             'tick_ms_max': round(max(ms), 2) if ms else None,
             'core_ms_p50': percentile(core, 50, 2), 'core_ms_p99': percentile(core, 99, 2),
+            'gap_ms_p50': percentile([1e3 * g for g in gaps], 50, 1),
             'max_gap_ms': round(1e3 * max(gaps), 1) if gaps else None,
             'states': sorted({s.state for _, s in inside})}
 
@@ -163,11 +165,13 @@ def report(r: dict) -> str:
     if r['note']:
         lines.append(f"  note: {r['note']}")
     lines.append(f"  {'robot':<8} {'rate Hz':>8} {'overruns':>8} {'tick ms p50':>11} "
-                 f"{'p99':>7} {'max':>7} {'core ms p50':>11} {'p99':>7} {'max gap ms':>10}")
+                 f"{'p99':>7} {'max':>7} {'core ms p50':>11} {'p99':>7} {'gap ms p50':>10} "
+                 f"{'max':>7}")
     for name, s in r['per_robot'].items():
         lines.append(f"  {name:<8} {s['rate_hz']:>8} {s['overruns']!s:>8} "
                      f"{s['tick_ms_p50']!s:>11} {s['tick_ms_p99']!s:>7} {s['tick_ms_max']!s:>7} "
-                     f"{s['core_ms_p50']!s:>11} {s['core_ms_p99']!s:>7} {s['max_gap_ms']!s:>10}")
+                     f"{s['core_ms_p50']!s:>11} {s['core_ms_p99']!s:>7} {s['gap_ms_p50']!s:>10} "
+                     f"{s['max_gap_ms']!s:>7}")
     lines.append(f"  CPU: fake world {r['cpu_percent'].get('fake_world')} %, navigator mean "
                  f"{r['navigator_cpu_percent_mean']} % (of one core); the machine ({r['cores']} "
                  f"cores) {r['machine_busy_percent']} % busy, of which this fleet "
