@@ -48,6 +48,25 @@ def test_apf__forces_of_several_obstacles_add_and_the_shift_is_capped():
     assert torch.linalg.vector_norm(moved - path).item() == pytest.approx(0.3, rel=1e-5)
 
 
+def test_apf__tangential_term_turns_every_path_the_same_way_around_what_is_ahead():
+    # Two robots head-on, 1 m apart, each seeing the other straight ahead in its own frame:
+    # the path point 0.7 m ahead is pushed back and, with the clockwise term, to the left.
+    path = torch.tensor([[[0.7, 0.0]]])
+    nbr = torch.tensor([[[1.0, 0.0]]])
+    mask, k = torch.tensor([[True]]), torch.tensor([0.002])
+    plain = apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0)
+    turned = apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0, tangential=0.5)
+    back = plain[0, 0, 0].item() - 0.7
+    assert back < 0 and plain[0, 0, 1].item() == pytest.approx(0.0, abs=1e-9)
+    assert turned[0, 0, 0].item() == pytest.approx(plain[0, 0, 0].item())
+    assert turned[0, 0, 1].item() == pytest.approx(-0.5 * back, rel=1e-5)  # left, half the push
+    # The other robot, mirrored, turns to its own left too: they pass, neither waits.
+    other = apply_apf(-path, -nbr, mask, k, 0.5, max_shift=1.0, tangential=0.5)
+    assert other[0, 0, 1].item() == pytest.approx(-turned[0, 0, 1].item())
+    capped = apply_apf(path, nbr, mask, k, 0.5, max_shift=0.01, tangential=0.5)
+    assert torch.linalg.vector_norm(capped - path).item() == pytest.approx(0.01, rel=1e-5)
+
+
 def test_follower__straight_path_full_speed_no_turn():
     path = torch.tensor([[[0.25 * i, 0.0] for i in range(1, 6)]])
     v, w = follow(path)[0].tolist()

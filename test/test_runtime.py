@@ -85,7 +85,8 @@ def test_apf_and_follower__numpy_is_the_torch_code():
 def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, method, solver):
     policy, onnx = policies
     # d_safe 0.3 m: the refinement has work in many of these rows, not only near obstacles
-    settings = NavigatorSettings(method=method, refine_solver=solver, d_safe=0.3)
+    settings = NavigatorSettings(method=method, refine_solver=solver, d_safe=0.3,
+                                 apf_tangential=0.5)
     torch_nav, onnx_nav = Navigator(policy, settings), rt.OnnxNavigator(onnx, settings)
     rows, refined = 0, 0
     for inputs in rollout(torch_nav, 'sparse', 2, 8, 30, seed=4):
@@ -99,7 +100,7 @@ def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, meth
         rows += len(got.cmd)
         points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)
         apf_path = rt.apply_apf(got.path_rl, points, mask, got.k_rep, settings.r_safe, margin,
-                                settings.apf_max_shift)
+                                settings.apf_max_shift, settings.apf_tangential)
         refined += int((np.abs(got.path - apf_path).max((1, 2)) > 1e-4).sum())
     assert rows >= 300
     if method == 'gnn-rl-apf-lagrangian':
@@ -118,7 +119,7 @@ def _cluttered(policies, solver):
     got = rt.OnnxNavigator(onnx, settings).act(n_obs)
     points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)
     apf_path = rt.apply_apf(got.path_rl, points, mask, got.k_rep, settings.r_safe, margin,
-                            settings.apf_max_shift)
+                            settings.apf_max_shift, settings.apf_tangential)
     moved = np.abs(got.path - apf_path).max((1, 2)) > 1e-4
     assert moved.sum() >= 5, 'too few rows refined: the case proves nothing'
     assert (got.status == want.status.numpy()).all()

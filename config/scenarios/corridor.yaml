@@ -4,7 +4,8 @@
 # corridor from both ends and must pass each other inside it (two burgers need 0.42 m side by
 # side). Half of the worlds are turned by 90 degrees.
 # Step limit: 1500 steps (150 s). The longest straight trip is ~13 m (59 s); with the
-# oncoming robots a competent navigator needs well under 2.5x that (docs/arena.md's ideal rows).
+# oncoming robots a competent navigator needs well under 2.5x that (docs/arena.md's
+# solvability line: every robot's shortest path around the true walls, gnn_rl_nav/eval/solvable.py).
 generator: corridor
 map_size: [14.0, 8.0]     # [m]
 map_size_max: null

@@ -4,7 +4,8 @@
 # from the outer walls; half of the worlds are turned by 90 degrees.
 # Step limit: 1200 steps (120 s). A straight crossing is at most ~9 m (41 s); through the door
 # and waiting for the robots coming the other way a competent navigator needs well under 2x
-# that: ORCA with the true walls reaches its goals in docs/arena.md's ideal rows.
+# that: docs/arena.md's solvability line gives every robot's shortest path around the true walls
+# (gnn_rl_nav/eval/solvable.py), its longest well inside the limit.
 generator: corridor
 map_size: [10.0, 8.0]     # [m]
 map_size_max: null        # fixed map

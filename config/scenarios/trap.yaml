@@ -4,7 +4,8 @@
 # from the left wall, facing their goals in the same band behind it (7-9 m). A navigator that
 # follows the goal's pull alone stops in front of the wall or inside the U.
 # Step limit: 1200 steps (120 s). The straight trip is 4-8 m (18-36 s at 0.22 m/s); going round
-# a 3 m U costs at most ~5 m more: 2x the longest detoured trip fits (docs/arena.md's ORCA rows).
+# a 3 m U costs at most ~5 m more: 2x the longest detoured trip fits (docs/arena.md's
+# solvability line: every robot's shortest path around the true walls, gnn_rl_nav/eval/solvable.py).
 generator: trap
 map_size: [10.0, 8.0]     # [m]
 robots: 1                 # default robot count (the arena runs 1 and 4)

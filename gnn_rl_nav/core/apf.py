@@ -12,6 +12,12 @@ obstacles (``k_rep`` has units of m^3 so that the displacement is in metres). Ne
 are discs: their distance is measured to the disc (centre distance minus ``margin``). The
 displacement of each point is capped at ``max_shift`` so that a point that lands on an obstacle
 does not fly off to infinity.
+
+Added term (not in the paper), off with ``tangential = 0``: the displacement ``f`` of each point
+gets ``tangential`` times its clockwise perpendicular ``(f_y, -f_x)`` before the cap, so an
+obstacle straight ahead pushes the path back and to the left. Every robot turns the same way,
+which breaks the symmetric standoffs of crowds (two robots head-on pass each other, neither
+waits for the other) the way the tangential term of the classic APF baseline does.
 """
 
 from __future__ import annotations
@@ -59,14 +65,18 @@ def apply_apf(
     r_safe: float,
     margin: torch.Tensor | None = None,
     max_shift: float = 0.3,
+    tangential: float = 0.0,
 ) -> torch.Tensor:
     """
-    Adjust the path by the APF: ``q + clip(sum f_rep, max_shift)``.
+    Adjust the path by the APF: ``q + clip(f + tangential (f_y, -f_x), max_shift)``, f = sum f_rep.
 
     :param max_shift: [m] cap on the displacement of each point.
+    :param tangential: [-] weight of the clockwise perpendicular of the displacement (module doc).
     :return: (B, n, 2) adjusted path [m].
     """
     shift = repulsion(path, obstacles, mask, k_rep, r_safe, margin)
+    if tangential:
+        shift = shift + tangential * torch.stack((shift[..., 1], -shift[..., 0]), dim=-1)
     norm = torch.linalg.vector_norm(shift, dim=-1, keepdim=True)
     shift = shift * (max_shift / norm.clamp_min(max_shift)).clamp(max=1.0)
     return path + shift

@@ -191,9 +191,11 @@ def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.
 
 def apply_apf(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
               r_safe: float, margin: np.ndarray | None = None,
-              max_shift: float = 0.3) -> np.ndarray:
-    """Move the path by the APF, each point's shift capped at ``max_shift`` [m]."""
+              max_shift: float = 0.3, tangential: float = 0.0) -> np.ndarray:
+    """Move the path by the APF and its clockwise term, each shift capped at ``max_shift`` [m]."""
     shift = repulsion(path, points, mask, k_rep, r_safe, margin)
+    if tangential:
+        shift = shift + tangential * np.stack((shift[..., 1], -shift[..., 0]), axis=-1)
     norm = np.sqrt(np.square(shift).sum(-1, keepdims=True))
     shift = shift * np.minimum(max_shift / np.maximum(norm, max_shift), 1.0)
     return path + shift
@@ -314,7 +316,8 @@ class OnnxNavigator:
         path = path_rl
         if s.method != 'gnn-rl':
             points, mask, margin = obstacles(obs, self.policy.config.obs, s.robot_radius)
-            path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift)
+            path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
+                             s.apf_tangential)
             if s.method == 'gnn-rl-apf-lagrangian':
                 path, feasible = self.refine(path, points, mask, margin)
                 status[~feasible & (status == OK)] = REFINE_FAILED_STOP

@@ -74,6 +74,7 @@ class NavigatorSettings:
     robot_radius: float = BURGER.radius  # [m] R_s; neighbours are discs of this radius
     goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
+    apf_tangential: float = 0.0  # [-] clockwise term of the APF (core/apf.py; not in the paper)
     follower: FollowerSettings = field(default_factory=FollowerSettings)
 
     def __post_init__(self) -> None:
@@ -88,7 +89,8 @@ class NavigatorSettings:
                   ('d_safe', self.d_safe > 0, '> 0 [m]'),
                   ('robot_radius', self.robot_radius > 0, '> 0 [m]'),
                   ('goal_tolerance', self.goal_tolerance > 0, '> 0 [m]'),
-                  ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'))
+                  ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'),
+                  ('apf_tangential', 0 <= self.apf_tangential <= 2, 'in [0, 2] [-]'))
         for name, ok, need in checks:
             if not ok:
                 raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')

@@ -44,6 +44,7 @@ import time
 
 import numpy as np
 
+from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.eval.harness import (
     ALL_METHODS,
     file_sha256,
@@ -54,6 +55,7 @@ from gnn_rl_nav.eval.harness import (
     UsageError,
 )
 from gnn_rl_nav.eval.output import save_json
+from gnn_rl_nav.eval.solvable import solvability, SOLVABILITY_SCENARIOS
 from gnn_rl_nav.eval.trace import load_trace, save_trace
 from gnn_rl_nav.sim.realism import load_realism, PROFILES
 
@@ -83,6 +85,7 @@ SCENARIO_NOTES = {
     'dense': '30 random obstacles, robots crossing the 20 m x 20 m map',
     'random': 'random starts and goals >= 10 m apart on an open 20 m x 20 m map',
 }
+SOLVABLE_MARGIN = 0.05  # [m] beyond R_s that the solvability paths keep from static surfaces
 TRACE_EVERY = 5  # keep one trajectory sample in 5 (0.5 s) in the cached traces
 DEFAULT_SEED = 2026
 DEFAULT_EPISODES = 30
@@ -350,12 +353,36 @@ def write_markdown(rows: list[Row], figures: dict[str, Path], args, command: str
                   f'(`config/scenarios/{scenario}.yaml`).', '']
         lines += [scenario_table(_display_order([r for r in rows if r.scenario == scenario])),
                   '']
+        if scenario in SOLVABILITY_SCENARIOS:
+            counts = sorted({r.robots for r in rows if r.scenario == scenario})
+            lines += [solvability_line(scenario, counts, args), '']
         if scenario in figures:
             rel = os.path.relpath(figures[scenario], out.parent)
             lines += [f'![{scenario}]({rel})', '']
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text('\n'.join(lines), encoding='utf-8')
     return out
+
+
+def solvability_line(scenario: str, counts: list[int], args) -> str:
+    """Say what :func:`~gnn_rl_nav.eval.solvable.solvability` finds in the rows' episodes."""
+    from gnn_rl_nav.sim.scenarios import make_scenario
+
+    clearance = BURGER.radius + SOLVABLE_MARGIN
+    parts = []
+    for n in counts:
+        overrides = {'max_steps': args.max_steps} if args.max_steps else {}
+        sc = make_scenario(scenario, args.episodes, n, args.seed, **overrides)
+        v = solvability(sc, clearance, BURGER.max_lin_vel)
+        parts.append(f'{n} robots: shortest path p50 {v["ratio_p50"]:.2f}x / max '
+                     f'{v["ratio_max"]:.2f}x the straight line, the longest '
+                     f'{v["longest_m"]:.1f} m = {v["longest_s"]:.0f} s at '
+                     f'{BURGER.max_lin_vel} m/s of the {v["limit_s"]:.0f} s step limit, '
+                     f'{v["unreachable"]} of {v["robots"]} robots without a path')
+    return ('**Solvable within the step limit?** A lone robot, around the true obstacles '
+            f'with {clearance:.3f} m clearance (R_s + {SOLVABLE_MARGIN} m; grid wavefront, '
+            '`gnn_rl_nav/eval/solvable.py`; robots coming the other way add waiting): '
+            + '; '.join(parts) + '.')
 
 
 # ---------------------------------------------------------------------------- CLI

@@ -176,9 +176,11 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
         ) from None
 
 
-def load_navigator(method: str, path: Path, refine_solver: str):
+def load_navigator(method: str, path: Path, refine_solver: str, overrides: dict | None = None):
     """
     Load a policy file and build the pipeline.
+
+    :param overrides: other :class:`NavigatorSettings` fields (e.g. ``apf_tangential``).
 
     :raises UsageError: unreadable or mismatched file, or a policy trained for another
         method (its ``meta['method']``: ``gnn-rl`` policies drive ``gnn-rl``, ``gnn-rl-apf``
@@ -197,7 +199,11 @@ def load_navigator(method: str, path: Path, refine_solver: str):
         raise UsageError(
             f'policy file {path} was trained for method {trained!r}, but method {method!r} '
             f'needs a {expected!r} policy')
-    settings = NavigatorSettings(method=method, refine_solver=refine_solver)
+    try:
+        settings = NavigatorSettings(method=method, refine_solver=refine_solver,
+                                     **(overrides or {}))
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f'navigator settings {overrides}: {exc}') from None
     return Navigator(policy, settings), policy
 
 
@@ -237,6 +243,7 @@ def run_eval(
     max_steps: int | None = None,
     realism: str | RealismSettings = 'ideal',
     scenario_overrides: dict | None = None,
+    navigator_overrides: dict | None = None,
 ) -> dict:
     """
     Evaluate one method on one scenario.
@@ -257,6 +264,8 @@ def run_eval(
     :param max_steps: episode length limit instead of the scenario's (quick runs only).
     :param realism: a profile name of :data:`gnn_rl_nav.sim.realism.PROFILES` or settings.
     :param scenario_overrides: scenario YAML keys to replace (see ``make_scenario``).
+    :param navigator_overrides: :class:`NavigatorSettings` fields other than the defaults, for
+        the pipeline variants (e.g. ``{'apf_tangential': 0.6}``); written into the result.
     :return: the settings, the metrics of :func:`gnn_rl_nav.eval.metrics.compute_metrics`
         and bookkeeping (``robot_steps``, ``wall_s``, ``decision_ms_basis``...).
     :raises UsageError: unknown scenario or method, bad count, unusable policy, too many robots
@@ -288,7 +297,7 @@ def run_eval(
     if method in BASELINES:
         controller = make_baseline(method, seed)
     else:
-        navigator, net = load_navigator(method, policy_file, refine_solver)
+        navigator, net = load_navigator(method, policy_file, refine_solver, navigator_overrides)
         controller = NavigatorController(navigator)
         spec = net.config.obs
         policy_meta = dict(getattr(net, 'meta', {}) or {})
@@ -397,6 +406,7 @@ def run_eval(
         'policy_sha256': file_sha256(policy_file) if policy_file is not None else None,
         'policy_meta': policy_meta,
         'refine_solver': refine_solver if lagrangian else None,
+        'navigator_overrides': dict(navigator_overrides or {}) if method not in BASELINES else {},
         'batch': chunk,
         'threads': threads,
         'max_steps': [int(v) for v in sorted(set(all_worlds.max_steps.tolist()))],

@@ -48,6 +48,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'APF coefficient: factor [-] (k_rep_mode scale) or coefficient [m^3] (fixed)',
               0.0, 100.0),
     ParamSpec('r_safe', _NAV.r_safe, 'APF safety radius R_safe (Eq. 9) [m]', 0.0, 5.0),
+    ParamSpec('apf_tangential', _NAV.apf_tangential,
+              'clockwise term of the APF, times the repulsion (not in the paper; every robot '
+              'turns the same way around what is ahead) [-]', 0.0, 2.0),
     ParamSpec('d_safe', _NAV.d_safe,
               'clearance every refined path segment keeps from scan points and neighbours '
               '(Eq. 12) [m], > 0', 0.0, 2.0),
@@ -238,6 +241,7 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     nav = NavigatorSettings(
         method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
         r_safe=values['r_safe'], d_safe=values['d_safe'],
+        apf_tangential=values['apf_tangential'],
         refine_solver=values['refine_solver'], robot_radius=robot.radius,
         goal_tolerance=values['goal_tolerance'], follower=follower)
     rate = _positive('control_rate_hz', values['control_rate_hz'], 'Hz')
