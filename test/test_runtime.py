@@ -85,8 +85,10 @@ def test_apf_and_follower__numpy_is_the_torch_code():
 def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, method, solver):
     policy, onnx = policies
     # d_safe 0.3 m: the refinement has work in many of these rows, not only near obstacles
+    # The clockwise APF term on the APF-only variant (with it on, these 30 steps need no
+    # refinement, and the refined variant's case would prove nothing).
     settings = NavigatorSettings(method=method, refine_solver=solver, d_safe=0.3,
-                                 apf_tangential=0.5)
+                                 apf_tangential=0.5 if method == 'gnn-rl-apf' else 0.0)
     torch_nav, onnx_nav = Navigator(policy, settings), rt.OnnxNavigator(onnx, settings)
     rows, refined = 0, 0
     for inputs in rollout(torch_nav, 'sparse', 2, 8, 30, seed=4):
