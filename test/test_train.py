@@ -173,3 +173,27 @@ def test_fleet_env__finished_worlds_restart_with_their_first_scan_in_every_frame
     fresh = env.world.scan()
     for k in range(env.spec.frames):
         assert torch.equal(env.stack[:, :, k], fresh)
+
+
+def test_train_realism__groups_run_their_lock_step_profile_and_async_ticks_are_refused():
+    from gnn_rl_nav.train.ppo import Fleet
+
+    st = TrainSettings(robots=(2, 3), worlds=(2, 1), threads=1,
+                       realism=('train', 'train:scan_hz=10.0'))
+    fleet = Fleet(st)
+    assert [g.realism.scan_hz for g in fleet.groups] == [5.0, 10.0]
+    assert all(g.steps_per_control == 1 and not g.ideal for g in fleet.groups)
+    stamps = []
+    for _ in range(6):  # every step is one decision of every robot: rows never change
+        obs = fleet.observe()
+        assert obs.batch == 2 * 2 + 3
+        info = fleet.step(torch.zeros(obs.batch, 2))
+        assert info['was_active'].shape == (obs.batch,)
+        stamps.append(fleet.groups[0].stack_time[0, 0].clone())
+    gaps = stamps[-1][1:] - stamps[-1][:-1]  # the 5 Hz group's frames are 0.2 s apart
+    assert torch.allclose(gaps, torch.full_like(gaps, 0.2), atol=1e-6)
+    assert TrainSettings(realism=('ideal',)).realism == ('ideal',)
+    with pytest.raises(ValueError, match='lock-step'):
+        TrainSettings(realism=('tb3',))
+    with pytest.raises(ValueError, match='unknown realism knob'):
+        TrainSettings(realism=('train:scan_rate=5',))

@@ -47,7 +47,7 @@ import yaml
 
 from gnn_rl_nav.resources import config_path
 
-PROFILES = ('ideal', 'tb3')
+PROFILES = ('ideal', 'tb3', 'train')
 _EPS = 1e-6
 
 
@@ -222,6 +222,17 @@ def parse_overrides(items: list[str] | tuple[str, ...]) -> dict[str, Any]:
             raise ValueError(f'unknown realism knob {key!r}; valid knobs: {list(KNOBS)}')
         out[key] = value.strip()
     return out
+
+
+def parse_profile(spec: str) -> RealismSettings:
+    """
+    Read ``PROFILE`` or ``PROFILE:KNOB=VALUE,KNOB=VALUE`` (a training group's realism).
+
+    :raises ValueError: unknown profile or knob, invalid value.
+    """
+    name, _, rest = spec.partition(':')
+    items = [item for item in rest.split(',') if item.strip()]
+    return load_realism(name.strip(), **parse_overrides(items))
 
 
 def profile_label(settings: RealismSettings) -> str:

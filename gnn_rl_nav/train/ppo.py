@@ -39,6 +39,7 @@ from gnn_rl_nav.core.navigator import Navigator, NavigatorSettings
 from gnn_rl_nav.core.observation import ObservationBatch
 from gnn_rl_nav.core.policy import GnnPolicy, PolicyConfig
 from gnn_rl_nav.sim.fleet import FleetEnv
+from gnn_rl_nav.sim.realism import parse_profile
 from gnn_rl_nav.sim.scenarios import make_scenario
 from gnn_rl_nav.train.env import reward, RewardSettings
 from gnn_rl_nav.train.expert import Expert
@@ -62,6 +63,13 @@ class TrainSettings:
     """Training map types (scenario names): the three of Section 4.6 plus our crossing map."""
     map_weights: tuple = (0.25, 0.3, 0.2, 0.25)
     """Probabilities of the training maps, aligned with ``maps``."""
+    realism: tuple = ('ideal',)
+    """
+    Realism of the environment groups, cycled over them: ``PROFILE`` or
+    ``PROFILE:KNOB=VALUE,...`` (:func:`~gnn_rl_nav.sim.realism.parse_profile`). Only lock-step
+    profiles (``async_ticks: false``, one physics step per decision: ``ideal``, ``train``), so
+    that one environment step is one decision of every robot.
+    """
     init_policy: str = ''
     """Policy file whose weights start the run (e.g. an earlier warm start); '' = random init."""
     bc_iterations: int = 30
@@ -124,6 +132,11 @@ class TrainSettings:
             raise ValueError('robots and worlds must be non-empty lists of the same length')
         if len(self.map_weights) != len(self.maps) or abs(sum(self.map_weights) - 1) > 1e-6:
             raise ValueError(f'map_weights must be {len(self.maps)} numbers summing to 1')
+        for spec in self.realism:
+            r = parse_profile(spec)
+            if r.async_ticks or r.control_period != 1:
+                raise ValueError(f'realism {spec!r}: training needs lock-step decisions, one '
+                                 'physics step each (async_ticks false, physics_hz = control_hz)')
         for name in ('total_steps', 'rollout', 'epochs', 'minibatch', 'checkpoint_every'):
             if getattr(self, name) < 1:
                 raise ValueError(f'{name} must be >= 1, got {getattr(self, name)}')
@@ -142,7 +155,7 @@ class TrainSettings:
             data['reward'] = RewardSettings(**data['reward'])
         if 'policy' in data:
             data['policy'] = PolicyConfig(**data['policy'])
-        for key in ('robots', 'worlds', 'maps', 'map_weights'):
+        for key in ('robots', 'worlds', 'maps', 'map_weights', 'realism'):
             if key in data:
                 data[key] = tuple(data[key])
         return cls(**data)
@@ -169,7 +182,8 @@ class Fleet:
     def __init__(self, st: TrainSettings):
         self.groups = [
             FleetEnv(training_maker(n, st.maps, st.map_weights, st.seed * 100 + i), w,
-                     st.policy.obs, seed=st.seed * 100 + i)
+                     st.policy.obs, seed=st.seed * 100 + i,
+                     realism=parse_profile(st.realism[i % len(st.realism)]))
             for i, (n, w) in enumerate(zip(st.robots, st.worlds, strict=True))
         ]
         self.enabled = [True] * len(self.groups)
