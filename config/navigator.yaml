@@ -14,7 +14,7 @@
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
     apf_tangential: 0.0               # [-] clockwise APF term (not in the paper), 0 = off
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
-    refine_solver: ipopt              # ipopt | dual | sqp
+    refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual
     robot_model: burger               # burger | waffle_pi | custom: the hard limits (read-only)
     max_lin_vel: 0.0                  # [m/s] 0 = the model's (burger 0.22, waffle pi 0.26)
     max_ang_vel: 0.0                  # [rad/s] 0 = the model's (burger 2.84, waffle pi 1.82)

@@ -35,6 +35,7 @@ import time
 import numpy as np
 import torch
 
+from gnn_rl_nav.core.settings import DEFAULT_REFINE_SOLVER
 from gnn_rl_nav.eval.harness import UsageError
 
 KINDS = ('latency', 'sim')
@@ -202,7 +203,8 @@ def latency(samples: int = 200, configs: int = 20, seed: int = 0,
                     continue
                 net, source = _policy(method, seed)
                 policies[method] = source
-                settings = NavigatorSettings(method=method, refine_solver=solver or 'ipopt')
+                settings = NavigatorSettings(method=method,
+                                             refine_solver=solver or DEFAULT_REFINE_SOLVER)
                 nav = Navigator(net, settings)
                 spec = net.config.obs
                 backends = {'torch': (build_observation, nav.act, lambda x: x)}

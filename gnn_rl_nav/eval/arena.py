@@ -45,6 +45,7 @@ import time
 import numpy as np
 
 from gnn_rl_nav.core.robot import BURGER
+from gnn_rl_nav.core.settings import DEFAULT_REFINE_SOLVER
 from gnn_rl_nav.eval.harness import (
     ALL_METHODS,
     file_sha256,
@@ -89,7 +90,10 @@ SCENARIO_NOTES = {
 SOLVABLE_MARGIN = 0.05  # [m] beyond R_s that the solvability paths keep from static surfaces
 TRACE_EVERY = 5  # keep one trajectory sample in 5 (0.5 s) in the cached traces
 DEFAULT_SEED = 2026
-DEFAULT_EPISODES = 30
+# Episodes a row by default: what fits the grid's 45 min on this 2-core machine with --jobs 2.
+# 8 took 49.4 min (docs/arena/rows/full_run.json), so 7 by proportion (~43 min, an estimate;
+# the issue's 30 would take ~3 h: shrink episodes, not rows).
+DEFAULT_EPISODES = 7
 
 
 @dataclass
@@ -429,7 +433,8 @@ def build_parser() -> argparse.ArgumentParser:
     """Command-line parser of ``gnn-rl-nav arena``."""
     p = _Parser(prog='gnn-rl-nav arena', description=__doc__.strip().splitlines()[0])
     p.add_argument('--seed', type=int, default=DEFAULT_SEED)
-    p.add_argument('--episodes', type=int, default=DEFAULT_EPISODES)
+    p.add_argument('--episodes', type=int, default=DEFAULT_EPISODES,
+                   help=f'episodes a row (default {DEFAULT_EPISODES}: the grid in ~45 min here)')
     p.add_argument('--jobs', type=int, default=1, help='rows run in parallel processes')
     p.add_argument('--scenarios', nargs='+', default=None,
                    help=f'only these scenarios (default all: {" ".join(n for n, _ in GRID)})')
@@ -438,8 +443,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--profiles', nargs='+', default=list(ARENA_PROFILES),
                    help=f'realism profiles (default: {" ".join(ARENA_PROFILES)})')
     p.add_argument('--methods', nargs='+', default=list(METHODS))
-    p.add_argument('--refine-solver', default='ipopt',
-                   help="gnn-rl-apf-lagrangian refinement (default ipopt, the navigator's)")
+    p.add_argument('--refine-solver', default=DEFAULT_REFINE_SOLVER,
+                   help=f"gnn-rl-apf-lagrangian refinement (default {DEFAULT_REFINE_SOLVER}, "
+                        "the navigator's)")
     p.add_argument('--max-steps', type=int, default=None, help='step limit (smoke runs only)')
     p.add_argument('--out', type=Path, default=Path('docs/arena.md'))
     p.add_argument('--rows-dir', type=Path, default=None,
