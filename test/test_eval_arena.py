@@ -37,10 +37,17 @@ def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, ca
         png = tmp_path / 'figures' / name
         assert png.read_bytes()[:4] == b'\x89PNG'
     assert '](figures/arena_trap.png)' in text
+    assert '**Solvable within the step limit?**' in text.split('## trap')[1]
+    assert '1 robots: shortest path' in text and '0 of 2 robots without a path' in text
+    # The run that computed every row is recorded beside the rows; the report names it.
+    full = json.loads((tmp_path / 'arena' / 'rows' / 'full_run.json').read_text())
+    assert full['rows_run'] == 12 and full['jobs'] == 1 and full['wall_s'] > 0
+    assert 'The latest run that computed every row: `gnn-rl-nav arena --robots' in text
     # A second run reuses every row (resumable) and writes the same tables.
     assert main(argv) == 0
     assert '12 reused, 0 to run' in capsys.readouterr().out
     assert out.read_text().split('## How to read')[1] == text.split('## How to read')[1]
+    assert json.loads((tmp_path / 'arena' / 'rows' / 'full_run.json').read_text()) == full
 
 
 def test_arena__grid_puts_tb3_first_and_the_summary_compares_our_best_with_the_baselines():
