@@ -29,8 +29,9 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- the exported policy's runtime and the ipopt refinement (these rosdep keys install them
-       with pip); DAQP, the sqp refinement's QP solver, has no rosdep key:
-       requirements-robot.txt installs it -->
+       with pip); DAQP, the QP solver of the default sqp refinement, has no rosdep key:
+       requirements-robot.txt installs it (without it the node refuses to configure and names
+       the package) -->
   <exec_depend>python3-onnxruntime-pip</exec_depend>
   <exec_depend>casadi-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -86,9 +86,17 @@ def wait_until(predicate, timeout: float, what: str, poll: float = 0.01):
 
 
 # -- the test process's own ROS --------------------------------------------------------------
-def median_period(items) -> float:
-    """Median time between consecutive arrivals [s] of recorded ``(time, msg)`` items."""
-    times = [t for t, _ in items]
+def median_period(items, stamped: bool = False) -> float:
+    """
+    Median time between consecutive messages [s] of recorded ``(arrival time, msg)`` items.
+
+    :param stamped: by the messages' ``header.stamp`` (what the publisher's timer did, whatever
+        a stall of this test process did to the arrivals), else by the arrival times.
+    """
+    if stamped:
+        times = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for _, m in items]
+    else:
+        times = [t for t, _ in items]
     gaps = sorted(b - a for a, b in zip(times[:-1], times[1:], strict=True))
     assert gaps, 'fewer than two messages'
     return gaps[len(gaps) // 2]

@@ -39,15 +39,17 @@ def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, ca
     assert '](figures/arena_trap.png)' in text
     assert '**Solvable within the step limit?**' in text.split('## trap')[1]
     assert '1 robots: shortest path' in text and '0 of 2 robots without a path' in text
-    # The run that computed every row is recorded beside the rows; the report names it.
-    full = json.loads((tmp_path / 'arena' / 'rows' / 'full_run.json').read_text())
-    assert full['rows_run'] == 12 and full['jobs'] == 1 and full['wall_s'] > 0
-    assert 'The latest run that computed every row: `gnn-rl-nav arena --robots' in text
+    # The run is recorded beside the rows and the report names it; a tiny grid is not the
+    # whole grid, so it is no full run (that record is the grid's wall time).
+    last = json.loads((tmp_path / 'arena' / 'rows' / 'last_run.json').read_text())
+    assert last['rows_run'] == 12 and last['jobs'] == 1 and last['wall_s'] > 0
+    assert not (tmp_path / 'arena' / 'rows' / 'full_run.json').exists()
+    assert 'The latest run that computed rows: `gnn-rl-nav arena --robots' in text
     # A second run reuses every row (resumable) and writes the same tables.
     assert main(argv) == 0
     assert '12 reused, 0 to run' in capsys.readouterr().out
     assert out.read_text().split('## How to read')[1] == text.split('## How to read')[1]
-    assert json.loads((tmp_path / 'arena' / 'rows' / 'full_run.json').read_text()) == full
+    assert json.loads((tmp_path / 'arena' / 'rows' / 'last_run.json').read_text()) == last
 
 
 def test_arena__grid_puts_tb3_first_and_the_summary_compares_our_best_with_the_baselines():

@@ -125,10 +125,10 @@ def test_fake_world__integrates_cmd_vel_into_odom_and_publishes_lds01_scans_best
     wx, wy, wyaw = world['robots'][1]['pose']
     assert (wx, wy) == pytest.approx((5.0 - x, 2.0 - y), abs=0.01)  # start ∘ odom
     assert math.remainder(wyaw - (math.pi + yaw), 2 * math.pi) == pytest.approx(0.0, abs=0.01)
-    # The median period between arrivals: a stall of a busy machine (seen in CI: 3.9 Hz by the
-    # mean) moves the mean, not the timer's period.
-    assert 0.17 < median_period(scans.items(since=t0)) < 0.23, 'LDS-01: 5 Hz'
-    assert 0.04 < median_period(odom.items(since=t0)) < 0.06, 'odom: 20 Hz'
+    # The median period of the stamps: a stall of a busy machine (seen in CI: 3.9 Hz by the mean
+    # of the arrivals) moves the mean, not the timer's period.
+    assert 0.17 < median_period(scans.items(since=t0), stamped=True) < 0.23, 'LDS-01: 5 Hz'
+    assert 0.04 < median_period(odom.items(since=t0), stamped=True) < 0.06, 'odom: 20 Hz'
 
     # A goal from elsewhere (RViz's "2D Goal Pose": volatile) is the robot's goal from then on.
     rviz = ros.session.node.create_publisher(PoseStamped, '/tb3_0/goal_pose', 1)

@@ -70,7 +70,7 @@ def test_health_output__publishes_diagnostics_and_markers_at_their_rates(session
     t0 = time.monotonic()
     time.sleep(2.0)
     # Median periods: a stall of a shared machine moves the count in 2 s, not the timers' period.
-    assert 0.2 < median_period(diag.items(since=t0)) < 0.3  # 4 Hz
+    assert 0.2 < median_period(diag.items(since=t0), stamped=True) < 0.3  # 4 Hz
     assert 0.1 < median_period(markers.items(since=t0)) < 0.15  # 8 Hz
     last = diag.last().status[0]
     assert level_of(last) is Level.OK, last.message

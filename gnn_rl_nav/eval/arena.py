@@ -398,8 +398,13 @@ def save_last_run(args, command: str, rows_run: int, rows_total: int, wall_s: fl
     run = {'command': command, 'commit': _git_commit(), 'date': date, 'rows_run': rows_run,
            'wall_s': round(wall_s, 1), 'jobs': args.jobs}
     save_json(run, args.rows_dir / LAST_RUN)
-    if rows_run == rows_total:
+    if rows_run == rows_total == full_grid_rows():
         save_json(run, args.rows_dir / FULL_RUN)
+
+
+def full_grid_rows() -> int:
+    """Rows of the whole grid: every scenario's robot counts x the profiles x the methods."""
+    return sum(len(counts) for _, counts in GRID) * len(ARENA_PROFILES) * len(METHODS)
 
 
 def solvability_line(scenario: str, counts: list[int], args) -> str:

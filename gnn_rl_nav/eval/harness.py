@@ -255,7 +255,8 @@ def run_eval(
     :param seed: scenario seed (the same seed gives the same episodes).
     :param policy: policy file for the pipeline variants (None: the shipped default).
     :param batch: worlds stepped together (None: all episodes at once).
-    :param refine_solver: ``ipopt`` or ``dual``, for ``gnn-rl-apf-lagrangian``.
+    :param refine_solver: one of ``REFINE_SOLVERS`` (sqp, ipopt, dual), for
+        ``gnn-rl-apf-lagrangian``.
     :param progress: show a tqdm bar (robots finished out of episodes x N) on stderr.
     :param record_trajectories: keep every episode's trajectories under ``'trajectories'``
         (a list of :class:`EpisodeTrace`, sampled every 0.1 s; left out of the JSON); an int
@@ -472,7 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--seed', type=int, default=0)
     p.add_argument('--policy', default=None, help='policy file (default: the shipped one)')
     p.add_argument('--refine-solver', default=DEFAULT_REFINE_SOLVER,
-                   help=f'gnn-rl-apf-lagrangian refinement: ipopt | dual '
+                   help=f'gnn-rl-apf-lagrangian refinement: {" | ".join(REFINE_SOLVERS)} '
                         f'(default {DEFAULT_REFINE_SOLVER})')
     p.add_argument('--batch', type=int, default=None, help='worlds stepped together')
     p.add_argument('--threads', type=int, default=1, help='torch threads (0: torch default)')

@@ -348,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--policy-gnn-rl-apf', default=None,
                    help='policy for the two APF variants (default: shipped)')
     p.add_argument('--refine-solver', default=DEFAULT_REFINE_SOLVER,
-                   help=f'ipopt | dual (default {DEFAULT_REFINE_SOLVER})')
+                   help=f'{" | ".join(REFINE_SOLVERS)} (default {DEFAULT_REFINE_SOLVER})')
     p.add_argument('--batch', type=int, default=None, help='worlds stepped together')
     p.add_argument('--threads', type=int, default=1, help='torch threads (0: torch default)')
     p.add_argument('--quick', action='store_true',
@@ -451,7 +451,8 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         raise UsageError(f'unknown table(s) {bad}; choose from 2 3 4 5')
     if args.refine_solver not in REFINE_SOLVERS:
-        raise UsageError(f'unknown refine solver {args.refine_solver!r}; choose ipopt or dual')
+        raise UsageError(f'unknown refine solver {args.refine_solver!r}; choose one of '
+                         f'{", ".join(REFINE_SOLVERS)}')
     for name in ('policy_gnn_rl', 'policy_gnn_rl_apf'):
         value = getattr(args, name)
         if value is not None and not Path(value).is_file():

@@ -12,7 +12,8 @@ a lone robot; robots coming the other way add waiting to it.
 
 :func:`solvability` turns it into what ``docs/arena.md`` states per scenario: the shortest path
 over the straight line, and the time the longest one takes at full speed against the step
-limit. Numpy only, batched over the robots of an episode (no per-cell Python loop).
+limit. Numpy on the grid (torch only for the surface distances), batched over the robots of an
+episode (no per-cell Python loop).
 """
 
 from __future__ import annotations

@@ -132,6 +132,9 @@ class TrainSettings:
             raise ValueError('robots and worlds must be non-empty lists of the same length')
         if len(self.map_weights) != len(self.maps) or abs(sum(self.map_weights) - 1) > 1e-6:
             raise ValueError(f'map_weights must be {len(self.maps)} numbers summing to 1')
+        if isinstance(self.realism, str) or not 1 <= len(self.realism) <= len(self.robots):
+            raise ValueError(f'realism must be a list of 1 to {len(self.robots)} profiles (one '
+                             f'per environment group, cycled), got {self.realism!r}')
         for spec in self.realism:
             r = parse_profile(spec)
             if r.async_ticks or r.control_period != 1:

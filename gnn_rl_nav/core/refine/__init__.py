@@ -103,13 +103,21 @@ def make_refiner(backend: str = DEFAULT_BACKEND, problem: RefineSettings | None 
     :param problem: the shared problem settings (default :class:`RefineSettings`).
     :param settings: the backend's own (``SqpSettings``, ``IpoptSettings``, ``DualSettings``;
         default: that class's defaults).
-    :raises ValueError: on an unknown backend or settings of another backend.
+    :raises ValueError: on an unknown backend, settings of another backend, or a backend whose
+        solver package (daqp, casadi) is not installed (the message names it).
     """
     if backend not in BACKENDS:
         raise ValueError(f'backend must be one of {BACKENDS}, got {backend!r}')
     import importlib
 
-    module = importlib.import_module(f'{__name__}.{backend}')
+    try:
+        module = importlib.import_module(f'{__name__}.{backend}')
+    except ImportError as exc:  # a robot install without the backend's solver package
+        need = {'sqp': 'daqp', 'ipopt': 'casadi'}.get(backend, exc.name)
+        raise ValueError(
+            f'refine_solver {backend!r} needs the Python package {need!r}, which is not '
+            f'installed ({exc}); pip install {need} (requirements-robot.txt installs both), or '
+            f'choose another refine_solver of {BACKENDS}') from None
     refiner_cls, settings_cls = {
         'sqp': ('SqpRefiner', 'SqpSettings'), 'ipopt': ('IpoptRefiner', 'IpoptSettings'),
         'dual': ('DualRefiner', 'DualSettings')}[backend]
