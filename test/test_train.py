@@ -197,3 +197,27 @@ def test_train_realism__groups_run_their_lock_step_profile_and_async_ticks_are_r
         TrainSettings(realism=('tb3',))
     with pytest.raises(ValueError, match='unknown realism knob'):
         TrainSettings(realism=('train:scan_rate=5',))
+
+
+def test_ship_card__a_run_started_from_a_shipped_policy_names_it_and_its_command(tmp_path):
+    from gnn_rl_nav.core.policy import PolicyConfig
+    from gnn_rl_nav.train.ship import write_card
+
+    shipped = tmp_path / 'policies' / 'gnn-rl-apf.pt'  # no run folder (settings.json) beside it
+    shipped.parent.mkdir()
+    meta = {'method': 'gnn-rl-apf', 'seed': 2, 'robot_steps': 1000, 'wall_clock_h': 0.5,
+            'bc_iterations': 20, 'ppo_iterations': 10, 'commit': 'abc'}
+    GnnPolicy(PolicyConfig()).save(shipped, meta=meta)
+    run = tmp_path / 'run'
+    run.mkdir()
+    GnnPolicy(PolicyConfig()).save(run / 'policy.pt', meta={**meta, 'seed': 3, 'robot_steps': 50})
+    st = TrainSettings(init_policy=str(shipped), realism=('train', 'train:scan_hz=10.0'))
+    (run / 'settings.json').write_text(json.dumps(st.to_dict(), default=str))
+    (run / 'command.txt').write_text(
+        'gnn-rl-nav train --config config/train/x-tb3.yaml --out run\n')
+    (tmp_path / 'dest').mkdir()
+    card = write_card(run, 'gnn-rl-apf', [], tmp_path / 'dest').read_text()
+    assert '1. `(the policy shipped as ' in card and 'gnn-rl-apf.md' in card
+    assert '2. `gnn-rl-nav train --config config/train/x-tb3.yaml --out run`' in card
+    assert '**Total:** 1,050 robot-steps' in card
+    assert 'Realism of the last stage' in card and 'train:scan_hz=10.0' in card

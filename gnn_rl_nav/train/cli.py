@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from gnn_rl_nav.train.ppo import train, TrainSettings
+from gnn_rl_nav.train.ppo import COMMAND_FILE, train, TrainSettings
 
 
 def main(argv: list[str]) -> int:
@@ -28,6 +28,9 @@ def main(argv: list[str]) -> int:
         st = TrainSettings.from_yaml(a.config, **overrides)
     else:
         st = TrainSettings(**{k: v for k, v in overrides.items() if v is not None})
+    a.out.mkdir(parents=True, exist_ok=True)
+    if not a.resume or not (a.out / COMMAND_FILE).exists():  # the card's training command
+        (a.out / COMMAND_FILE).write_text('gnn-rl-nav train ' + ' '.join(argv) + '\n')
     path = train(st, a.out, resume=a.resume, progress=not a.no_progress)
     print(f'policy written to {path}')
     return 0

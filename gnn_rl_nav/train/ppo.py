@@ -167,6 +167,9 @@ class TrainSettings:
         return asdict(self)
 
 
+COMMAND_FILE = 'command.txt'  # in a run folder: the command that started the run (ship reads it)
+
+
 # -- environments ----------------------------------------------------------------------------
 def training_maker(robots: int, maps: tuple, weights: tuple, seed: int):
     """Scenario maker drawing one of the training map types per reset."""

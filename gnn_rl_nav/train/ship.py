@@ -15,6 +15,7 @@ import shutil
 
 from gnn_rl_nav.core.export import export_onnx
 from gnn_rl_nav.core.policy import GnnPolicy
+from gnn_rl_nav.train.ppo import COMMAND_FILE
 
 POLICY_DIR = Path(__file__).resolve().parent.parent / 'policies'
 
@@ -54,15 +55,27 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
     last_bc = next((h for h in reversed(history) if h['phase'] == 'bc'), None)
     last_ppo = next((h for h in reversed(history) if h['phase'] == 'ppo'), None)
     stages = [(run, settings, meta)]
+    shipped_start = None  # a run that started from a shipped policy (no run folder behind it)
     while stages[0][1].get('init_policy'):  # the earlier stages this run started from
         prev_file = Path(stages[0][1]['init_policy'])
+        if not (prev_file.parent / 'settings.json').exists():
+            shipped_start = prev_file
+            stages.insert(0, (prev_file, {}, GnnPolicy.load(prev_file).meta))
+            break
         prev_settings = json.loads((prev_file.parent / 'settings.json').read_text())
         stages.insert(0, (prev_file.parent, prev_settings, GnnPolicy.load(prev_file).meta))
-    commands = [
-        f'gnn-rl-nav train --config config/train/{name}'
-        + ('' if i == 0 else f'-stage{i + 1}') + f'.yaml --out {r}'
-        for i, (r, _, _) in enumerate(stages)
-    ]
+
+    def command(i: int, folder: Path) -> str:
+        if folder == shipped_start:
+            return (f'(the policy shipped as {folder}: its own stages are in its model card, '
+                    f'`git log -p -- {folder.with_suffix(".md")}`)')
+        recorded = Path(folder) / COMMAND_FILE
+        if recorded.exists():
+            return recorded.read_text().strip()
+        return (f'gnn-rl-nav train --config config/train/{name}'
+                + ('' if i == 0 else f'-stage{i + 1}') + f'.yaml --out {folder}')
+
+    commands = [command(i, r) for i, (r, _, _) in enumerate(stages)]
     commands.append(f'gnn-rl-nav ship --run {run} --name {name} --eval <eval JSON files>')
     total_steps = sum(m.get('robot_steps', 0) for _, _, m in stages)
     total_hours = sum(m.get('wall_clock_h', 0.0) for _, _, m in stages)
@@ -100,6 +113,8 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
         f'{settings["map_weights"]}; robot-count groups {settings["robots"]} with '
         f'{settings["worlds"]} worlds each (groups > 4 robots after '
         f'{settings["curriculum_steps"]:,} robot-steps).',
+        '- Realism of the last stage (per group, cycled; `config/realism/`): '
+        f'{", ".join(settings.get("realism") or ["ideal"])}.',
     ]
     if last_bc:
         lines.append(f'- Last DAgger iteration: loss {last_bc["loss"]:.4f}, success in the '
