@@ -352,25 +352,25 @@ class NavigatorNode(LifecycleNode):
         self._end_goal('idle', reason)
         return True, reason
 
+    def _set_hold(self, key: str, on: bool, reason: str) -> None:
+        """Hold the command gate under ``key`` and send zero at once, or release that hold."""
+        if on:
+            self._gate.hold(key, reason)
+            self._gate.stop()
+        else:
+            self._gate.release(key)
+
     def set_paused(self, paused: bool, reason: str) -> tuple[bool, str]:
         if paused == self._paused:
             return False, 'already paused' if paused else 'not paused'
         self._paused = paused
-        if paused:
-            self._gate.hold('pause', reason)
-            self._gate.stop()
-        else:
-            self._gate.release('pause')
+        self._set_hold('pause', paused, reason)
         self.get_logger().info(reason)
         return True, reason
 
     def set_fleet_stop(self, stop: bool, reason: str) -> tuple[bool, str]:
         self._fleet_stop_heard = True
-        if stop:
-            self._gate.hold('fleet_stop', reason)
-            self._gate.stop()
-        else:
-            self._gate.release('fleet_stop')
+        self._set_hold('fleet_stop', stop, reason)
         if stop != self._fleet_stopped:
             self._fleet_stopped = stop
             self.get_logger().warning(reason if stop else f'{reason} released')
