@@ -91,8 +91,8 @@ SOLVABLE_MARGIN = 0.05  # [m] beyond R_s that the solvability paths keep from st
 TRACE_EVERY = 5  # keep one trajectory sample in 5 (0.5 s) in the cached traces
 DEFAULT_SEED = 2026
 # Episodes a row by default: what fits the grid's 45 min on this 2-core machine with --jobs 2.
-# 8 took 49.4 min (docs/arena/rows/full_run.json), so 7 by proportion (~43 min, an estimate;
-# the 30 would take ~3 h: shrink episodes, not rows).
+# 7 took 30.2 min with the sqp refinement (docs/arena/rows/full_run.json; 8 took 49.4 min with
+# Ipopt); the 30 would take ~2 h: shrink episodes, not rows.
 DEFAULT_EPISODES = 7
 
 
