@@ -9,8 +9,8 @@ PACKAGE = 'gnn_rl_nav'
 
 # What the navigator node needs on a robot (`pip install .[robot]`, requirements-robot.txt): the
 # exported policy on onnxruntime, numpy, the refinement (DAQP for the default
-# `refine_solver: sqp`, CasADi/Ipopt for `ipopt`), YAML for the parameter-file check. No torch: it stays
-# with training, the simulator and the tools below.
+# `refine_solver: sqp`, CasADi/Ipopt for `ipopt`), YAML for the parameter-file check. No torch:
+# it stays with training, the simulator and the tools below.
 ROBOT_REQUIRES = ['numpy', 'onnxruntime', 'casadi', 'daqp', 'pyyaml']
 # Training, simulator, evaluation, export, bags and figures (a workstation; `make` installs it).
 FULL_REQUIRES = [
