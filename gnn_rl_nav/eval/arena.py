@@ -375,19 +375,17 @@ FULL_RUN = 'full_run.json'  # ... and the latest that computed every row of its 
 
 def _last_run_text(args) -> str:
     """Describe the latest runs that computed rows (a full run's wall time is the grid's)."""
-    text = ''
-    for name, what in ((FULL_RUN, 'The latest run that computed every row'),
-                       (LAST_RUN, 'The latest run that computed rows')):
+    def load(name: str) -> dict | None:
         path = args.rows_dir / name
-        if not path.exists():
-            continue
-        run = json.loads(path.read_text())
-        if name == LAST_RUN and text and run == json.loads((args.rows_dir / FULL_RUN).read_text()):
-            continue
-        text += (f" {what}: `{run['command']}` (commit {run['commit']}, {run['date']}), "
-                 f"{run['rows_run']} rows in {run['wall_s'] / 60:.1f} min with {run['jobs']} "
-                 'jobs on this 2-core machine.')
-    return text
+        return json.loads(path.read_text()) if path.exists() else None
+
+    full, last = load(FULL_RUN), load(LAST_RUN)
+    runs = [('The latest run that computed every row', full)]
+    if last != full:  # a partial run after the full one
+        runs.append(('The latest run that computed rows', last))
+    return ''.join(f" {what}: `{run['command']}` (commit {run['commit']}, {run['date']}), "
+                   f"{run['rows_run']} rows in {run['wall_s'] / 60:.1f} min with {run['jobs']} "
+                   'jobs on this 2-core machine.' for what, run in runs if run)
 
 
 def save_last_run(args, command: str, rows_run: int, rows_total: int, wall_s: float) -> None:
