@@ -221,3 +221,90 @@ def test_ship_card__a_run_started_from_a_shipped_policy_names_it_and_its_command
     assert '2. `gnn-rl-nav train --config config/train/x-tb3.yaml --out run`' in card
     assert '**Total:** 1,050 robot-steps' in card
     assert 'Realism of the last stage' in card and 'train:scan_hz=10.0' in card
+
+
+def _door_room(wall: bool):
+    """One 6 m x 4 m world, a robot at (1, 2) facing +x, goal (5, 2), a door at y 3.0-3.8."""
+    from gnn_rl_nav.sim.world import Scenario
+
+    boxes = torch.tensor([[[2.9, 0.0, 3.1, 3.0]]]) if wall else torch.zeros(1, 0, 4)
+    return Scenario(name='room', map_size=torch.tensor([[6.0, 4.0]]),
+                    start=torch.tensor([[[1.0, 2.0, 0.0]]]), goal=torch.tensor([[[5.0, 2.0]]]),
+                    circles=torch.zeros(1, 0, 3), circle_mask=torch.zeros(1, 0, dtype=torch.bool),
+                    boxes=boxes, box_mask=torch.ones(boxes.shape[:2], dtype=torch.bool),
+                    max_steps=600)
+
+
+def test_privileged_expert__heads_for_the_door_when_a_wall_hides_the_goal():
+    from gnn_rl_nav.sim.fleet import FleetEnv
+    from gnn_rl_nav.train.expert import GoalDistance
+
+    policy = GnnPolicy()
+    expert = Expert(policy.config)
+    for wall in (True, False):
+        env = FleetEnv(lambda w, s, wall=wall: _door_room(wall), 1, seed=0)
+        distance = GoalDistance(env)
+        ends = torch.tensor([[[1.0, 0.0], [0.7, 0.7]]])  # straight at the wall, toward the door
+        blocked, now, far = distance(ends)
+        if not wall:  # the goal in sight: the teacher keeps the straight-line progress
+            assert not blocked.any()
+            continue
+        assert blocked.all()
+        around = 2 * math.hypot(2.0, 1.4)  # via the door's centre
+        assert around * 0.95 < now[0].item() < around * 1.1
+        assert (now[0] - far[0, 1]).item() > (now[0] - far[0, 0]).item() + 0.2
+        obs = env.observe()
+        path = policy.decode(expert(obs, distance))['path']
+        assert math.atan2(path[0, 0, 1].item(), path[0, 0, 0].item()) > 0.3  # to the door
+        plain = policy.decode(expert(obs))['path']  # the straight-line teacher: the wall
+        assert abs(math.atan2(plain[0, 0, 1].item(), plain[0, 0, 0].item())) < 0.3
+
+
+def test_train_fleet__privileged_teacher_answers_for_the_active_groups_rows():
+    from gnn_rl_nav.train.ppo import Fleet
+
+    fleet = Fleet(TrainSettings(robots=(2, 3), worlds=(2, 1), threads=1, curriculum_steps=10,
+                                maps=('doorway',), map_weights=(1.0,), expert_geodesic=True))
+    assert TrainSettings().expert_geodesic is False and Fleet(TrainSettings(
+        robots=(2,), worlds=(1,), threads=1)).goal_distance() is None
+    for enabled, rows in (([True, True], 7), ([True, False], 4)):
+        fleet.enabled = enabled
+        obs = fleet.observe()
+        assert obs.batch == rows
+        blocked, now, far = fleet.goal_distance()(torch.zeros(rows, 4, 2))
+        assert blocked.shape == now.shape == (rows,) and far.shape == (rows, 4)
+        assert torch.all(far[blocked] == now[blocked][:, None])  # ends at the robot: no gain
+
+
+def test_ship_card__a_shipped_start_with_a_card_keeps_its_stages_and_total(tmp_path):
+    from gnn_rl_nav.core.policy import PolicyConfig
+    from gnn_rl_nav.train.ship import write_card
+
+    shipped = tmp_path / 'policies' / 'gnn-rl-apf.pt'
+    shipped.parent.mkdir()
+    meta = {'method': 'gnn-rl-apf', 'seed': 2, 'robot_steps': 1000, 'wall_clock_h': 0.5,
+            'bc_iterations': 20, 'ppo_iterations': 10, 'commit': 'abc'}
+    GnnPolicy(PolicyConfig()).save(shipped, meta=meta)
+    shipped.with_suffix('.md').write_text('\n'.join([
+        '# Model card: `gnn-rl-apf`', '- **Training commands** (in order):',
+        '  1. `gnn-rl-nav train --config config/train/a.yaml --out runs/a`',
+        '  2. `gnn-rl-nav train --config config/train/b.yaml --out runs/b`',
+        '  3. `gnn-rl-nav ship --run runs/b --name gnn-rl-apf --eval <eval JSON files>`',
+        '- **Stage 1** (runs/a): seed 1, 300 robot-steps, first',
+        '- **Stage 2** (runs/b): seed 2, 1,000 robot-steps, second',
+        '- **Total:** 1,300 robot-steps, 0.70 h wall-clock on a 2-core CPU machine']))
+    run = tmp_path / 'run'
+    run.mkdir()
+    GnnPolicy(PolicyConfig()).save(run / 'policy.pt', meta={**meta, 'seed': 6, 'robot_steps': 50,
+                                                            'wall_clock_h': 0.25})
+    st = TrainSettings(init_policy=str(shipped), expert_geodesic=True)
+    (run / 'settings.json').write_text(json.dumps(st.to_dict(), default=str))
+    (run / 'command.txt').write_text('gnn-rl-nav train --config config/train/c.yaml --out run\n')
+    (tmp_path / 'dest').mkdir()
+    card = write_card(run, 'gnn-rl-apf', [], tmp_path / 'dest').read_text()
+    assert '1. `gnn-rl-nav train --config config/train/a.yaml --out runs/a`' in card
+    assert '3. `gnn-rl-nav train --config config/train/c.yaml --out run`' in card
+    assert '4. `gnn-rl-nav ship --run' in card and 'ship --run runs/b' not in card
+    assert '- **Stage 2** (runs/b): seed 2, 1,000 robot-steps, second' in card
+    assert f'- **Stage 3** ({run}): seed 6, 50 robot-steps' in card
+    assert '**Total:** 1,350 robot-steps, 0.95 h' in card and 'privileged' in card

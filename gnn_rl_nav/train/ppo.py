@@ -42,7 +42,7 @@ from gnn_rl_nav.sim.fleet import FleetEnv
 from gnn_rl_nav.sim.realism import parse_profile
 from gnn_rl_nav.sim.scenarios import make_scenario
 from gnn_rl_nav.train.env import reward, RewardSettings
-from gnn_rl_nav.train.expert import Expert
+from gnn_rl_nav.train.expert import Expert, GoalDistance
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,12 @@ class TrainSettings:
     """Policy file whose weights start the run (e.g. an earlier warm start); '' = random init."""
     bc_iterations: int = 30
     """DAgger iterations of the warm start (0 disables it)."""
+    expert_geodesic: bool = False
+    """
+    Privileged teacher: where a robot's straight line to its goal is blocked, the expert
+    measures progress along the shortest path around the true walls
+    (:class:`~gnn_rl_nav.train.expert.GoalDistance`); the policy never sees the map.
+    """
     bc_rollout: int = 64
     """Steps collected per DAgger iteration."""
     bc_updates: int = 60
@@ -193,6 +199,7 @@ class Fleet:
             for i, (n, w) in enumerate(zip(st.robots, st.worlds, strict=True))
         ]
         self.enabled = [True] * len(self.groups)
+        self.distances = [GoalDistance(g) for g in self.groups] if st.expert_geodesic else None
 
     def curriculum(self, st: TrainSettings, robot_steps: int) -> None:
         self.enabled = [n <= 4 or robot_steps >= st.curriculum_steps for n in st.robots]
@@ -205,6 +212,22 @@ class Fleet:
         parts = [g.observe() for g in self.active]
         return ObservationBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in
                                   ('scan', 'goal', 'vel', 'nbr', 'nbr_mask')))
+
+    def goal_distance(self):
+        """Return the expert's privileged ``goal_distance`` over the active rows, or None."""
+        if self.distances is None:
+            return None
+        active = [d for d, on in zip(self.distances, self.enabled, strict=True) if on]
+
+        def lookup(ends: torch.Tensor):
+            parts, start = [], 0
+            for d in active:
+                rows = d.env.rows
+                parts.append(d(ends[start:start + rows]))
+                start += rows
+            return tuple(torch.cat(p) for p in zip(*parts, strict=True))
+
+        return lookup
 
     def step(self, cmd: torch.Tensor) -> dict[str, torch.Tensor]:
         out: dict[str, list] = {}
@@ -359,7 +382,7 @@ def warm_start(run: _Run) -> None:
         for _ in range(st.bc_rollout):
             obs = fleet.observe()
             with torch.no_grad():
-                label = run.expert(obs)
+                label = run.expert(obs, fleet.goal_distance())
                 mine, _ = policy.act(obs, deterministic=True)
             use_expert = torch.rand(obs.batch, generator=gen) < beta
             raw = torch.where(use_expert[:, None], label, mine)

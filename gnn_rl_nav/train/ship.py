@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+import re
 import shutil
 
 from gnn_rl_nav.core.export import export_onnx
@@ -34,6 +35,30 @@ def _eval_table(paths: list[Path]) -> list[str]:
             f"{100 * r['timeout_rate']:.2f} | {r['avg_trajectory_length_m']:.2f} | "
             f"{r['avg_time_steps']:.0f} |")
     return lines
+
+
+def _earlier_stages(shipped: Path | None) -> dict | None:
+    """
+    Read the training commands, stage lines and total of the card beside a shipped policy.
+
+    A run that starts from a shipped policy has no run folder behind its start; that policy's
+    card (written by an earlier ``ship``) is where its stages are.
+    """
+    card = shipped.with_suffix('.md') if shipped is not None else None
+    if card is None or not card.is_file():
+        return None
+    commands, stages, total = [], [], None
+    for line in card.read_text().splitlines():
+        if (m := re.match(r'^  \d+\. `(.*)`$', line)) and not m[1].startswith(
+                'gnn-rl-nav ship '):
+            commands.append(m[1])
+        elif m := re.match(r'^- \*\*Stage \d+\*\* \((.*)$', line):
+            stages.append(m[1])
+        elif m := re.match(r'^- \*\*Total:\*\* ([\d,]+) robot-steps, ([\d.]+) h', line):
+            total = (int(m[1].replace(',', '')), float(m[2]))
+    if not (commands and stages and total):
+        return None
+    return {'commands': commands, 'stages': stages, 'steps': total[0], 'hours': total[1]}
 
 
 def write_card(run: Path, name: str, evals: list[Path], dest: Path,
@@ -76,9 +101,21 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
                 + ('' if i == 0 else f'-stage{i + 1}') + f'.yaml --out {folder}')
 
     commands = [command(i, r) for i, (r, _, _) in enumerate(stages)]
+    stage_lines = [
+        f'{r}): seed {m.get("seed")}, {m.get("robot_steps", 0):,} robot-steps, '
+        f'{m.get("bc_iterations")} DAgger + {m.get("ppo_iterations")} PPO iterations, '
+        f'{m.get("wall_clock_h")} h, trainer commit `{m.get("commit")}`'
+        for r, _, m in stages]
+    earlier = _earlier_stages(shipped_start)
+    if earlier is not None:  # the shipped start's own stages, from its card, replace it
+        commands = earlier['commands'] + commands[1:]
+        stage_lines = earlier['stages'] + stage_lines[1:]
     commands.append(f'gnn-rl-nav ship --run {run} --name {name} --eval <eval JSON files>')
-    total_steps = sum(m.get('robot_steps', 0) for _, _, m in stages)
-    total_hours = sum(m.get('wall_clock_h', 0.0) for _, _, m in stages)
+    counted = stages if earlier is None else stages[1:]
+    total_steps = sum(m.get('robot_steps', 0) for _, _, m in counted)
+    total_hours = sum(m.get('wall_clock_h', 0.0) for _, _, m in counted)
+    if earlier is not None:
+        total_steps, total_hours = total_steps + earlier['steps'], total_hours + earlier['hours']
     lines = [
         f'# Model card: `{name}`',
         '',
@@ -87,10 +124,7 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
            if meta.get('method') == 'gnn-rl-apf' else ' (policy path followed as is)'),
         '- **Training commands** (in order; a stage starts from the one before):',
         *[f'  {i + 1}. `{c}`' for i, c in enumerate(commands)],
-        *[f'- **Stage {i + 1}** ({r}): seed {m.get("seed")}, {m.get("robot_steps", 0):,} '
-          f'robot-steps, {m.get("bc_iterations")} DAgger + {m.get("ppo_iterations")} PPO '
-          f'iterations, {m.get("wall_clock_h")} h, trainer commit `{m.get("commit")}`'
-          for i, (r, _, m) in enumerate(stages)],
+        *[f'- **Stage {i + 1}** ({line}' for i, line in enumerate(stage_lines)],
         f'- **Total:** {total_steps:,} robot-steps, {total_hours:.2f} h wall-clock on a 2-core '
         'CPU machine (shared with other work while it trained)',
         f'- **Observation spec:** {json.dumps(policy.config.to_dict()["obs"])}',
@@ -100,8 +134,11 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
         '## Training',
         '',
         '- Warm start: DAgger-style behaviour cloning from the scripted expert of '
-        '`gnn_rl_nav/train/expert.py` (it sees only the policy observation; the expert acts '
-        'with a probability decayed from 1 to '
+        '`gnn_rl_nav/train/expert.py` ('
+        + ('privileged in the last stage: where a wall hides the goal it measures progress '
+           'along the shortest path around the true walls, which the policy never sees; '
+           if settings.get('expert_geodesic') else 'it sees only the policy observation; ')
+        + f'the expert acts with a probability decayed from {settings["bc_beta_start"]} to '
         f'{settings["bc_beta_final"]}, every visited state is labelled by it).',
         '- Then PPO on the reward of Eq. 5-8 with the terms: '
         f'r_c = {reward["collision"]} on collision and {reward["path_collision"]} for a path '
@@ -157,9 +194,10 @@ def main(argv: list[str]) -> int:
             raise FileNotFoundError(f'evaluation file {e} does not exist')
     a.dest.mkdir(parents=True, exist_ok=True)
     shipped = a.dest / f'{a.name}.pt'
+    # The card first: a run started from the policy shipped here reads its card and meta.
+    card = write_card(a.run, a.name, a.eval, a.dest, a.note)
     shutil.copyfile(src, shipped)
     # The robot runs the exported actor: re-export it, or the node would refuse a stale .onnx.
     onnx_file = export_onnx(GnnPolicy.load(shipped), a.dest / f'{a.name}.onnx', source=shipped)
-    card = write_card(a.run, a.name, a.eval, a.dest, a.note)
     print(f'shipped {shipped} and {onnx_file} with {card}')
     return 0
