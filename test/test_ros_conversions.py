@@ -180,3 +180,94 @@ def test_fleet_state_from_cdr__reads_what_fleet_state_from_msg_reads():
         conv.fleet_state_from_cdr(serialize_message(Odometry()))
     with pytest.raises(ValueError):
         conv.fleet_state_from_cdr(b'\x00\x01\x00\x00\x01')
+
+
+def test_odom_from_cdr__reads_what_odom_to_pose_twist_reads():
+    import random
+
+    from rclpy.serialization import serialize_message
+
+    rng = random.Random(1)
+    for _ in range(50):
+        msg = Odometry()
+        msg.header.stamp = Time(sec=rng.randint(0, 2**31 - 1), nanosec=rng.randint(0, 999_999_999))
+        msg.header.frame_id = 'odom' * rng.randint(0, 3)
+        msg.child_frame_id = 'base_footprint' * rng.randint(0, 2)
+        p = msg.pose.pose
+        p.position.x, p.position.y, p.position.z = (rng.uniform(-9, 9) for _ in range(3))
+        q = conv.quaternion_from_yaw(rng.uniform(-3, 3))
+        p.orientation.z, p.orientation.w = q.z * 2.0, q.w * 2.0  # not normalised
+        t = msg.twist.twist
+        t.linear.x, t.linear.y, t.angular.z = (rng.uniform(-1, 1) for _ in range(3))
+        msg.pose.covariance[0] = msg.twist.covariance[35] = rng.uniform(0, 1)
+        stamp, pose, twist = conv.odom_from_cdr(serialize_message(msg))
+        assert (stamp.sec, stamp.nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        want_pose, want_twist = conv.odom_to_pose_twist(msg)
+        assert pose == pytest.approx(want_pose, abs=1e-12)
+        assert twist == want_twist
+    for bad in ('nan_x', 'nan_w', 'zero_q'):
+        msg = Odometry()
+        msg.pose.pose.orientation.w = 1.0
+        if bad == 'nan_x':
+            msg.pose.pose.position.x = math.nan
+        elif bad == 'nan_w':
+            msg.twist.twist.angular.z = math.inf
+        else:
+            msg.pose.pose.orientation.w = 0.0
+        with pytest.raises(ValueError):
+            conv.odom_to_pose_twist(msg)
+        with pytest.raises(ValueError):
+            conv.odom_from_cdr(serialize_message(msg))
+    with pytest.raises(ValueError):
+        conv.odom_from_cdr(b'\x00\x01\x00\x00\x01')
+
+
+def test_fleet_state_to_cdr__is_the_serialized_fleet_state_to_msg():
+    import random
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = random.Random(2)
+    for _ in range(100):
+        args = ('tb3_' * rng.randint(0, 5) + 'x' * rng.randint(0, 3),
+                Time(sec=rng.randint(0, 2**31 - 1), nanosec=rng.randint(0, 999_999_999)),
+                (rng.uniform(-9, 9), rng.uniform(-9, 9), rng.uniform(-3, 3)),
+                (rng.uniform(-1, 1), rng.uniform(-1, 1)), rng.uniform(-2, 2),
+                'm' * rng.randint(0, 9))
+        want = serialize_message(conv.fleet_state_to_msg(*args))
+        got = conv.fleet_state_to_cdr(*args)
+        assert len(got) == len(want)  # the same layout (padding bytes may differ)
+        assert deserialize_message(got, Odometry) == deserialize_message(want, Odometry)
+
+
+def test_path_to_cdr__is_the_serialized_path_to_msg():
+    import random
+
+    from nav_msgs.msg import Path
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = random.Random(3)
+    for n in [0, 1, 2, 7, 20, 33]:
+        path = np.cumsum(np.array([[rng.uniform(-0.1, 0.2), rng.uniform(-0.1, 0.1)]
+                                   for _ in range(n)]).reshape(-1, 2), axis=0)
+        if n > 3:
+            path[2] = path[1]  # a repeated point keeps the previous heading
+        args = (path, (rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-3, 3)),
+                'map' * rng.randint(0, 2), Time(sec=rng.randint(0, 2**31 - 1), nanosec=17))
+        want, got = serialize_message(conv.path_to_msg(*args)), conv.path_to_cdr(*args)
+        assert len(got) == len(want)
+        assert deserialize_message(got, Path) == deserialize_message(want, Path)
+
+
+@pytest.mark.parametrize('stamped', [True, False])
+def test_twist_to_cdr__is_the_serialized_twist_msg(stamped):
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    kind = TwistStamped if stamped else Twist
+    for v, w, stamp, frame in [(0.0, 0.0, None, 'base_footprint'),
+                               (0.21, -2.5, Time(sec=1_700_000_000, nanosec=123), 'base_link'),
+                               (-0.1, 1e-9, Time(sec=5, nanosec=999_999_999), '')]:
+        want = serialize_message(conv.twist_msg(v, w, stamped, stamp, frame))
+        got = conv.twist_to_cdr(v, w, stamped, stamp, frame)
+        assert len(got) == len(want)
+        assert deserialize_message(got, kind) == deserialize_message(want, kind)

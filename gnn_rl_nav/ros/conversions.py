@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from typing import NamedTuple
 
 from builtin_interfaces.msg import Time
@@ -186,32 +187,107 @@ def twist_from_msg(msg: Twist | TwistStamped) -> tuple[float, float]:
     return (twist.linear.x, twist.angular.z)
 
 
+def _path_poses(path: np.ndarray, pose: Pose2D) -> list[Pose2D]:
+    """World poses of a robot-frame path from the robot, each along the segment arriving at it."""
+    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    world = [(float(pose[0]), float(pose[1]))] + [
+        (pose[0] + c * px - s * py, pose[1] + s * px + c * py) for px, py in pts.tolist()]
+    out = []
+    heading = float(pose[2])
+    for i, (x, y) in enumerate(world):
+        if i > 0:
+            dx, dy = x - world[i - 1][0], y - world[i - 1][1]
+            if dx * dx + dy * dy > 1e-12:
+                heading = math.atan2(dy, dx)
+        out.append((float(x), float(y), heading))
+    return out
+
+
 def path_to_msg(path: np.ndarray, pose: Pose2D, frame_id: str, stamp: Time) -> Path:
     """
     Turn a robot-frame path (n, 2) [m] into a world-frame ``nav_msgs/Path`` from the robot.
 
     Each pose points along the segment that arrives at it (the first one along the robot).
     """
-    pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    world = [(pose[0], pose[1])] + [
-        (pose[0] + c * px - s * py, pose[1] + s * px + c * py) for px, py in pts]
     msg = Path()
     msg.header.stamp = stamp
     msg.header.frame_id = frame_id
-    heading = pose[2]
-    for i, (x, y) in enumerate(world):
-        if i > 0:
-            dx, dy = x - world[i - 1][0], y - world[i - 1][1]
-            if dx * dx + dy * dy > 1e-12:
-                heading = math.atan2(dy, dx)
+    for x, y, heading in _path_poses(path, pose):
         ps = PoseStamped()
         ps.header = msg.header
-        ps.pose.position.x = float(x)
-        ps.pose.position.y = float(y)
+        ps.pose.position.x = x
+        ps.pose.position.y = y
         ps.pose.orientation = quaternion_from_yaw(heading)
         msg.poses.append(ps)
     return msg
+
+
+# -- serialized messages the node writes itself (Publisher.publish takes bytes) --------------
+# Building a Python message of nested objects costs the tick more than the decision's smaller
+# steps (a 20-pose Path: ~0.4 ms here, against ~0.02 ms for these); the result is the CDR that
+# rmw_fastrtps writes for the same message (plain CDR, little endian), tested against
+# rclpy.serialization in test_ros_conversions.
+_ENCAPSULATION = b'\x00\x01\x00\x00'
+_ZERO_COVARIANCE = bytes(36 * 8)
+
+
+def _cdr_string(out: bytearray, text: str) -> None:
+    """Append a CDR string (4-aligned length with the NUL, bytes, NUL) to a body."""
+    data = text.encode('utf-8') + b'\x00'
+    out += bytes(-len(out) % 4)
+    out += struct.pack('<I', len(data))
+    out += data
+
+
+def _cdr_header(out: bytearray, stamp: Time, frame_id: str) -> None:
+    out += bytes(-len(out) % 4)
+    out += struct.pack('<iI', stamp.sec, stamp.nanosec)
+    _cdr_string(out, frame_id)
+
+
+def _cdr_pose(out: bytearray, x: float, y: float, yaw: float) -> None:
+    """Append a geometry_msgs/Pose at z = 0 turned by ``yaw`` about z."""
+    out += bytes(-len(out) % 8)
+    out += struct.pack('<7d', x, y, 0.0, 0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
+
+
+def path_to_cdr(path: np.ndarray, pose: Pose2D, frame_id: str, stamp: Time) -> bytes:
+    """:func:`path_to_msg` serialized (``nav_msgs/Path``), without building the message."""
+    out = bytearray()
+    _cdr_header(out, stamp, frame_id)
+    poses = _path_poses(path, pose)
+    out += bytes(-len(out) % 4)
+    out += struct.pack('<I', len(poses))
+    for x, y, heading in poses:
+        _cdr_header(out, stamp, frame_id)
+        _cdr_pose(out, x, y, heading)
+    return _ENCAPSULATION + bytes(out)
+
+
+def twist_to_cdr(v: float, w: float, stamped: bool, stamp: Time | None = None,
+                 frame_id: str = 'base_footprint') -> bytes:
+    """:func:`twist_msg` serialized (``TwistStamped``, or ``Twist``), without the message."""
+    out = bytearray()
+    if stamped:
+        _cdr_header(out, stamp if stamp is not None else Time(), frame_id)
+        out += bytes(-len(out) % 8)
+    out += struct.pack('<6d', float(v), 0.0, 0.0, 0.0, 0.0, float(w))
+    return _ENCAPSULATION + bytes(out)
+
+
+def fleet_state_to_cdr(name: str, stamp: Time, pose: Pose2D, velocity: tuple[float, float],
+                       yaw_rate: float, frame_id: str) -> bytes:
+    """:func:`fleet_state_to_msg` serialized (``nav_msgs/Odometry``), without the message."""
+    out = bytearray()
+    _cdr_header(out, stamp, frame_id)
+    _cdr_string(out, name)
+    _cdr_pose(out, float(pose[0]), float(pose[1]), float(pose[2]))
+    out += _ZERO_COVARIANCE
+    out += struct.pack('<6d', float(velocity[0]), float(velocity[1]), 0.0, 0.0, 0.0,
+                       float(yaw_rate))
+    out += _ZERO_COVARIANCE
+    return _ENCAPSULATION + bytes(out)
 
 
 def path_from_msg(msg: Path) -> np.ndarray:
@@ -234,6 +310,28 @@ _CDR_LE = b'\x00\x01'  # encapsulation: plain CDR, little endian (what Fast DDS 
 _CDR_BE = b'\x00\x00'
 
 
+def _odometry_from_cdr(data: bytes, what: str) -> tuple:
+    """Return (sec, nanosec, child_frame_id, x, y, qx, qy, qz, qw, vx, vy, wz) of an Odometry."""
+    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
+        raise ValueError(f'{what}: not a CDR buffer')
+    end = '<' if data[:2] == _CDR_LE else '>'
+    body = memoryview(data)[4:]
+    try:
+        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
+        off = 12 + n_frame
+        off += -off % 4
+        (n_child,) = struct.unpack_from(end + 'I', body, off)
+        child = bytes(body[off + 4:off + 4 + n_child]).rstrip(b'\x00').decode('utf-8')
+        off += 4 + n_child
+        off += -off % 8
+        px, py, _pz, qx, qy, qz, qw = struct.unpack_from(end + '7d', body, off)
+        off += 7 * 8 + 36 * 8  # pose, its covariance
+        vx, vy, _vz, _ax, _ay, wz = struct.unpack_from(end + '6d', body, off)
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f'{what}: unreadable buffer ({exc})') from None
+    return sec, nanosec, child, px, py, qx, qy, qz, qw, vx, vy, wz
+
+
 def fleet_state_from_cdr(data: bytes) -> FleetState:
     """
     Read a serialized ``/fleet/states`` Odometry without building the message object.
@@ -244,28 +342,28 @@ def fleet_state_from_cdr(data: bytes) -> FleetState:
 
     :raises ValueError: a truncated or non-CDR buffer, no name, non-finite values.
     """
-    import struct
-
-    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
-        raise ValueError('fleet state: not a CDR buffer')
-    end = '<' if data[:2] == _CDR_LE else '>'
-    body = memoryview(data)[4:]
-    try:
-        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
-        off = 12 + n_frame
-        off += -off % 4
-        (n_child,) = struct.unpack_from(end + 'I', body, off)
-        name = bytes(body[off + 4:off + 4 + n_child]).rstrip(b'\x00').decode('utf-8')
-        off += 4 + n_child
-        off += -off % 8
-        px, py, _pz, qx, qy, qz, qw = struct.unpack_from(end + '7d', body, off)
-        off += 7 * 8 + 36 * 8  # pose, its covariance
-        vx, vy, _vz, _ax, _ay, wz = struct.unpack_from(end + '6d', body, off)
-    except (struct.error, UnicodeDecodeError) as exc:
-        raise ValueError(f'fleet state: unreadable buffer ({exc})') from None
+    sec, nanosec, name, px, py, qx, qy, qz, qw, vx, vy, wz = _odometry_from_cdr(
+        data, 'fleet state')
     if not name:
         raise ValueError('fleet state without a robot name (child_frame_id is empty)')
     if not _finite(px, py, vx, vy, wz):
         raise ValueError(f'non-finite fleet state from {name!r}')
     yaw = yaw_from_quaternion(Quaternion(x=qx, y=qy, z=qz, w=qw))
     return FleetState(name, sec + nanosec * 1e-9, (px, py, yaw), (vx, vy), wz)
+
+
+def odom_from_cdr(data: bytes) -> tuple[Time, Pose2D, tuple[float, float]]:
+    """
+    Read a serialized Odometry as (header stamp, odom-frame pose, body twist (v, w)).
+
+    The navigator takes its odometry raw (20-30 Hz): the same result and errors as
+    :func:`odom_to_pose_twist` on the message, at a tenth of the cost of building it.
+
+    :raises ValueError: a truncated or non-CDR buffer, a non-finite position or twist, an
+        unusable orientation.
+    """
+    sec, nanosec, _, px, py, qx, qy, qz, qw, vx, _vy, wz = _odometry_from_cdr(data, 'odometry')
+    if not _finite(px, py, vx, wz):
+        raise ValueError(f'non-finite odometry: position ({px}, {py}), twist ({vx}, {wz})')
+    yaw = yaw_from_quaternion(Quaternion(x=qx, y=qy, z=qz, w=qw))
+    return Time(sec=sec, nanosec=nanosec), (px, py, yaw), (vx, wz)

@@ -4,11 +4,14 @@ The navigator's ``/fleet/states`` reader: a thread of its own, outside the execu
 rclpy's executors dispatch one Python callback per message, and building a Python
 ``nav_msgs/Odometry`` (two 36-double covariances) costs about a millisecond on a busy robot: a
 flood of ~1.7k states/s of other names then fills the reader's queue, and a real neighbour's
-states are dropped or arrive stale (issue 13). :class:`FleetReader` instead takes every message
-there is, raw, every :data:`POLL_S`, parses it from CDR
-(:func:`gnn_rl_nav.ros.conversions.fleet_state_from_cdr`, ~30x cheaper) and offers it to the
-ROS-free :class:`gnn_rl_nav.core.fleet_filter.FleetFilter`. The subscription belongs to a
-helper node that no executor waits on (otherwise the executor would take the messages too).
+states are dropped or arrive stale (issue 13). :class:`FleetReader` instead waits on the
+subscription alone (an rcl wait set built once, no executor), takes every message there is,
+raw, parses it from CDR (:func:`gnn_rl_nav.ros.conversions.fleet_state_from_cdr`, ~30x cheaper)
+and offers it to the ROS-free :class:`gnn_rl_nav.core.fleet_filter.FleetFilter`; after a take
+of more than one message (a burst, or a flood) it sleeps :data:`BATCH_S` so that the next take
+finds a batch. The subscription belongs to a helper node that no executor waits on (otherwise
+the executor would take the messages too). It used to poll every 5 ms: 200 wakeups a second of
+a robot with no neighbour (~1.5 ms of CPU per 10 Hz tick on this project's VM, issue 14).
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import threading
 
 from nav_msgs.msg import Odometry
 import rclpy
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -27,7 +31,8 @@ from gnn_rl_nav.ros import conversions as conv
 # takes of the reader thread.
 FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
                            history=HistoryPolicy.KEEP_LAST)
-POLL_S = 0.005  # [s] the reader sleeps this long when there was nothing to take
+BATCH_S = 0.005  # [s] the reader sleeps this long after taking more than one message
+WAIT_S = 0.5  # [s] longest wait for a message (then it checks whether the context is shut down)
 
 
 class FleetReader:
@@ -50,25 +55,37 @@ class FleetReader:
             enable_rosout=False)
         self._sub = self._node.create_subscription(
             Odometry, node.resolve_topic_name(topic), lambda _: None, FLEET_SUB_QOS)
+        self._wake = self._node.create_guard_condition(lambda: None)  # close() ends the wait
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='fleet_reader', daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
-        handle = self._sub.handle
-        while not self._stop.is_set():
-            taken = 0
-            try:
-                with handle:
-                    while (item := handle.take_message(Odometry, True)) is not None:
-                        self._offer(item[0])
-                        taken += 1
-            except Exception as exc:  # noqa: BLE001 - shut down, or a message rcl cannot take
-                if self._stop.is_set() or not self._node.context.ok():
-                    return
-                self._on_bad(exc)
-            if not taken:
-                self._stop.wait(POLL_S)
+        handle, wake, context = self._sub.handle, self._wake.handle, self._node.context
+        wait_ns = int(WAIT_S * 1e9)
+        try:
+            with context.handle, wake:
+                wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, context.handle)
+                while not self._stop.is_set():
+                    taken = 0
+                    try:
+                        with handle:
+                            wait_set.clear_entities()
+                            wait_set.add_subscription(handle)
+                            wait_set.add_guard_condition(wake)
+                            wait_set.wait(wait_ns)
+                            while (item := handle.take_message(Odometry, True)) is not None:
+                                self._offer(item[0])
+                                taken += 1
+                    except Exception as exc:  # noqa: BLE001 - shut down, or a message rcl cannot take
+                        if self._stop.is_set() or not context.ok():
+                            return
+                        self._on_bad(exc)
+                    if taken > 1:
+                        self._stop.wait(BATCH_S)
+        except Exception:  # noqa: BLE001 - the context or a handle went while closing
+            if not (self._stop.is_set() or not context.ok()):
+                raise
 
     def _offer(self, data: bytes) -> None:
         try:
@@ -103,5 +120,6 @@ class FleetReader:
 
     def close(self) -> None:
         self._stop.set()
+        self._wake.trigger()
         self._thread.join(timeout=1.0)
         self._node.destroy_node()

@@ -25,6 +25,7 @@ from typing import NamedTuple
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from visualization_msgs.msg import MarkerArray
@@ -43,6 +44,9 @@ from gnn_rl_nav.ros.pose_input import PoseInput
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MARKERS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 LOG_THROTTLE_S = 10.0  # [s]
+# No QoS event handlers on these reliable volatile outputs (no reader asks more of them): each
+# would be waited on at every wake of the node's executor (issue 14).
+NO_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 OUTPUT_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('diagnostics_rate_hz', 1.0, 'rate of /diagnostics [Hz]; 0 = off (read only)',
@@ -104,14 +108,15 @@ class HealthOutput:
         self.diagnostics_pub = self.markers_pub = None
         rate = float(node.get_parameter('diagnostics_rate_hz').value)
         if rate > 0:
-            self.diagnostics_pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                         DIAGNOSTICS_QOS)
+            self.diagnostics_pub = node.create_publisher(
+                DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS, event_callbacks=NO_EVENTS)
             node.create_timer(1.0 / rate, self.publish_diagnostics, clock=steady)
         rate = float(node.get_parameter('markers_rate_hz').value)
         if rate > 0:
             self.markers_lifetime_s = max(3.0 / rate, 1.0)  # [s] three periods
             self._markers = MarkerBuilder(lifetime_s=self.markers_lifetime_s)
-            self.markers_pub = node.create_publisher(MarkerArray, MARKERS_TOPIC, MARKERS_QOS)
+            self.markers_pub = node.create_publisher(MarkerArray, MARKERS_TOPIC, MARKERS_QOS,
+                                                     event_callbacks=NO_EVENTS)
             node.create_timer(1.0 / rate, self.publish_markers, clock=steady)
 
     def now(self) -> float:

@@ -4,9 +4,10 @@ The ``navigator`` program: ``ros2 run gnn_rl_nav navigator`` starts :func:`main`
 It checks the command line (unknown parameters, params files, YAML, namespace, remaps: one line
 and exit 2), starts rclpy without its signal handlers, builds the
 :class:`~gnn_rl_nav.ros.navigator_node.NavigatorNode` (a policy file it cannot use: exit 1,
-naming it) and spins it on a multi-threaded executor. SIGINT and SIGTERM only wake the main
-thread, which sends the zero and leaves within a second; so does the lifecycle's shutdown
-transition.
+naming it) and spins it on a single-threaded executor (the control tick, the sensors, the
+watchdog and the fleet reader are threads of the node's own). SIGINT and SIGTERM only wake the
+main thread, which sends the zero and leaves within a second; so does the lifecycle's shutdown
+transition, and so does a tick or sensor callback that raises.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import time
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from gnn_rl_nav.core.settings import PolicyFileError
@@ -64,15 +65,18 @@ def main(args=None) -> int:
         except (ConfigError, ParameterException, ValueError) as exc:
             _fatal(str(exc).splitlines()[0])
             return EXIT_CODE_CONFIG
-        # One thread per callback group (the tick, the sensors and controls, the default group:
-        # parameters, lifecycle, /clock, health); the watchdog and the fleet reader are threads
-        # of their own. (rclpy's experimental EventsExecutor has no guard conditions, and with
-        # the tick run from the scan callback instead it stopped after the first status.)
-        executor = MultiThreadedExecutor(num_threads=3)
+        # One thread for the node's rare callbacks (goals, controls, parameters, lifecycle,
+        # /clock, health); the tick, the sensors, the watchdog and the fleet reader are threads
+        # of the node's own. A MultiThreadedExecutor for all of it cost ~7 ms of CPU per 10 Hz
+        # tick here, idle: it rebuilds its wait set in Python at least twice per callback
+        # (issue 14). (rclpy's experimental
+        # EventsExecutor has no guard conditions, and with the tick run from the scan callback
+        # instead it stopped after the first status.)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner = threading.Thread(target=executor.spin, name='executor', daemon=True)
         spinner.start()
-        while not stop.wait(0.05) and rclpy.ok() and spinner.is_alive() \
+        while not stop.wait(0.1) and rclpy.ok() and spinner.is_alive() and node.running \
                 and not node.shutdown_requested.is_set():
             pass
         if node.shutdown_requested.is_set():

@@ -19,14 +19,19 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   ``k_rep``, ``core_ms``, ...), ``/fleet/states`` (this robot's world-frame state, every tick
   while odometry is fresh).
 
-Threads (a MultiThreadedExecutor): the control tick (timer at ``control_rate_hz``, and at once
-on each scan with ``tick_on_scan``) has its own callback group; sensors, goals and the operator's
-controls another; the watchdog is a thread of its own (50 Hz, steady clock); so is the fleet
-states' reader, outside the executor (a flood cannot delay the sensors, nor hide a real
-neighbour behind its backlog). Callbacks
-convert, check with the ROS-free core and store; the tick builds the observation, calls the
-core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on onnxruntime, no torch; or the
-torch checkpoint with ``inference: torch``) and publishes.
+Threads: the control tick (timer at ``control_rate_hz``, and at once on each scan with
+``tick_on_scan``) and the sensors (scan, odometry) each run on a thread of their own that waits
+on its entities alone (:mod:`gnn_rl_nav.ros.wait_loop`: a long tick delays no sensor
+callback, and neither pays for the executor's wait set); goals, operator controls, parameters,
+lifecycle and the health timers on one single-threaded executor (``navigator_main``); the
+watchdog is a thread of its own (50 Hz, steady clock); so is the fleet states' reader, outside
+the executor (a flood cannot delay the sensors, nor hide a real neighbour behind its
+backlog). Callbacks convert, check with the ROS-free core and store; the tick builds the
+observation, calls the core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on
+onnxruntime, no torch; or the torch checkpoint with ``inference: torch``) and publishes. The
+frequent messages travel serialized: odometry and fleet states are read, and ``cmd_vel``,
+``plan`` and the fleet state written, as CDR bytes (``conversions.*_cdr``; building the Python
+messages cost more than the decision's smaller steps).
 
 Safety (the README's fault table): every command goes through
 :class:`gnn_rl_nav.core.command_gate.CommandGate`, which sends zero while the scan or odometry
@@ -78,7 +83,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
@@ -125,6 +130,7 @@ from gnn_rl_nav.ros.qos import (  # noqa: F401 - the names users of this module 
     SENSOR_QOS,
     STATUS_QOS,
 )
+from gnn_rl_nav.ros.wait_loop import NOT_EXECUTED, WaitLoop
 
 NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
@@ -145,6 +151,13 @@ EXIT_CODE_CONFIG = 2  # a configuration mistake (the CLI's convention)
 # Test hook (the fault-matrix tests): every tick also spins the CPU this long [s], holding the
 # GIL as a slow Python tick would; unset on robots.
 BUSY_TICK_ENV = 'GNN_RL_NAV_TEST_BUSY_TICK_S'
+# No QoS event handlers where they can say nothing useful (a best-effort volatile reader matches
+# every writer; nobody asks more of the operator outputs than reliable volatile). Each handler is
+# a waitable in the wait set at every wake of the executor (issue 14). cmd_vel, the volatile goal
+# reader, /fleet/states, /fleet/stop and initialpose keep rclpy's warnings (a Twist reader on
+# cmd_vel, a best-effort goal tool, a volatile /fleet/stop writer).
+NO_SUB_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
+NO_PUB_EVENTS = PublisherEventCallbacks(use_default_callbacks=False)
 
 
 class ConfigError(ValueError):
@@ -230,20 +243,24 @@ class NavigatorNode(LifecycleNode):
         self._gate = CommandGate(self._send_cmd, settings.robot.max_lin_vel,
                                  settings.robot.max_ang_vel, settings.sensor_timeout_s)
         self._gate.hold('lifecycle', 'unconfigured: configure and activate to drive')
-        self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS)
-        self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS)
+        self._plan_pub = self.create_publisher(PathMsg, 'plan', PLAN_QOS,
+                                               event_callbacks=NO_PUB_EVENTS)
+        self._status_pub = self.create_publisher(String, 'navigator/status', STATUS_QOS,
+                                                 event_callbacks=NO_PUB_EVENTS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
-        tick_group, sensor_group = (MutuallyExclusiveCallbackGroup() for _ in range(2))
-        self.create_subscription(LaserScan, 'scan', self._on_scan, SENSOR_QOS,
-                                 callback_group=sensor_group)
-        self.create_subscription(Odometry, 'odom', self._on_odom, SENSOR_QOS,
-                                 callback_group=sensor_group)
+        sensor_group = MutuallyExclusiveCallbackGroup()  # goals and controls
+        # Scans and odometry: the 'sensors' thread takes them (ros/wait_loop.py); odometry raw
+        # (conversions.odom_from_cdr: a tenth of the cost of building the message).
+        self._sensors = WaitLoop(self, 'sensors', self._on_loop_failure)
+        for msg_type, topic, callback, raw in ((LaserScan, 'scan', self._on_scan, False),
+                                               (Odometry, 'odom', self._on_odom, True)):
+            self._sensors.add_subscription(self.create_subscription(
+                msg_type, topic, callback, SENSOR_QOS, callback_group=NOT_EXECUTED,
+                event_callbacks=NO_SUB_EVENTS, raw=raw))
         # RViz's volatile goal writer cannot match the latched reader: that is expected, so the
         # latched one does not warn about it (the volatile reader takes those goals).
-        self.create_subscription(
-            PoseStamped, 'goal_pose', self._on_goal, GOAL_LATCHED_QOS,
-            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=lambda _: None),
-            callback_group=sensor_group)
+        self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_LATCHED_QOS,
+                                 event_callbacks=NO_SUB_EVENTS, callback_group=sensor_group)
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_VOLATILE_QOS,
                                  callback_group=sensor_group)
         # pose_source odom | localization, amcl_pose and initialpose (ros/pose_input.py).
@@ -259,10 +276,14 @@ class NavigatorNode(LifecycleNode):
         self._gate.hold('fleet_stop_listen', 'listening for a latched /fleet/stop')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         tick_clock = self.get_clock() if self._sim_time else steady
+        # The tick: its timer and the scan's guard condition, on the 'tick' thread.
+        self._ticker = WaitLoop(self, 'tick', self._on_loop_failure)
         self._timer = self.create_timer(settings.period, self._on_timer, clock=tick_clock,
-                                        callback_group=tick_group)
+                                        callback_group=NOT_EXECUTED)
         self._scan_ready = self.create_guard_condition(self._on_scan_ready,
-                                                       callback_group=tick_group)
+                                                       callback_group=NOT_EXECUTED)
+        self._ticker.add_timer(self._timer)
+        self._ticker.add_guard_condition(self._scan_ready)
         # The watchdog: a thread of its own on the steady clock, outside the executor (it
         # must run when a tick hangs or /clock stops; and 50 executor wakes a second would
         # cost more CPU than the control itself).
@@ -283,6 +304,8 @@ class NavigatorNode(LifecycleNode):
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise self._configure_error or ConfigError('configure failed')
             self.trigger_activate()
+        self._sensors.start()
+        self._ticker.start()
 
     def _now(self) -> float:
         """Return the node's time [s]: the steady clock, or the ROS (simulated) one (sim time)."""
@@ -479,17 +502,18 @@ class NavigatorNode(LifecycleNode):
             out.append((odom_pose[0] + co * rx - so * ry, odom_pose[1] + so * rx + co * ry))
         return out
 
-    def _on_odom(self, msg: Odometry) -> None:
+    def _on_odom(self, data: bytes) -> None:
+        """Take one serialized ``nav_msgs/Odometry`` (the subscription is raw)."""
         arrival = self._now()
         try:
-            pose, vel = conv.odom_to_pose_twist(msg)
+            stamp, pose, vel = conv.odom_from_cdr(data)
         except ValueError as exc:
             with self._lock:
                 self._odom = None
             self._gate.invalidate('odom')
             self._bad_message('odom', exc)
             return
-        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(msg.header.stamp))
+        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(stamp))
         jumped = self._odom_check.update(pose, taken)
         if jumped:
             with self._lock:
@@ -500,7 +524,7 @@ class NavigatorNode(LifecycleNode):
         self._gate.release('odom')
         with self._lock:
             self._odom = (pose, vel)
-        self._pose_input.on_odom(msg.header.stamp, pose)
+        self._pose_input.on_odom(stamp, pose)
         self._gate.mark('odom', taken)
 
     def _world_pose(self):
@@ -541,6 +565,8 @@ class NavigatorNode(LifecycleNode):
 
     def destroy_node(self) -> None:
         self._watchdog_stop.set()
+        self._ticker.close()
+        self._sensors.close()
         self._fleet.close()
         super().destroy_node()
 
@@ -553,6 +579,17 @@ class NavigatorNode(LifecycleNode):
     def _on_scan_ready(self) -> None:
         self._tick()
         self._timer.reset()
+
+    @property
+    def running(self) -> bool:
+        """Whether the tick's and the sensors' threads run (one ends when a callback raises)."""
+        return self._ticker.alive and self._sensors.alive
+
+    def _on_loop_failure(self, exc: BaseException) -> None:
+        """Stop for good after a tick or sensor callback raised; the program then exits."""
+        self._gate.hold('internal', f'internal error: {exc!r}')
+        self._gate.stop()
+        self.get_logger().fatal(f'{threading.current_thread().name} failed, stopping: {exc!r}')
 
     def _watchdog_loop(self) -> None:
         while not self._watchdog_stop.wait(WATCHDOG_PERIOD_S):
@@ -711,7 +748,7 @@ class NavigatorNode(LifecycleNode):
             self._last_state = state
 
     def _publish_fleet_state(self, s: NodeSettings, stamp, pose, vel) -> None:
-        self._fleet_pub.publish(conv.fleet_state_to_msg(
+        self._fleet_pub.publish(conv.fleet_state_to_cdr(
             s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
             s.world_frame))
 
@@ -756,7 +793,7 @@ class NavigatorNode(LifecycleNode):
             if self._goal != goal:
                 v = w = 0.0
             v, w = self._gate.send(v, w, self._now(), stamp)
-        self._plan_pub.publish(conv.path_to_msg(
+        self._plan_pub.publish(conv.path_to_cdr(
             decision.path[0], pose, s.world_frame, stamp))
         extra = {**extra, 'cmd': [_num(v), _num(w)],
                  'k_rep': _num(float(decision.k_rep[0]), 6),
@@ -789,7 +826,7 @@ class NavigatorNode(LifecycleNode):
         """
         if stamp is None:
             stamp = self.get_clock().now().to_msg()
-        self._cmd_pub.publish(conv.twist_msg(
+        self._cmd_pub.publish(conv.twist_to_cdr(
             v, w, self._settings.cmd_vel_stamped, stamp, BASE_FRAME))
 
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,

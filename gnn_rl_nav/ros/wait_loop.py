@@ -1,0 +1,148 @@
+"""
+A thread that waits on a few entities of a node with one rcl wait set, outside any executor.
+
+Why (issue 14): rclpy's executors rebuild their wait set in Python at every wake, and a wake of
+the navigator node's executor (15 services, subscriptions, timers and their QoS event handlers)
+cost ~1.3 ms of CPU on this project's 2-core VM, a ``MultiThreadedExecutor`` waking at least
+twice per callback: ~7 ms of CPU per 10 Hz tick with the robot idle. The navigator's frequent
+work (odometry at 20-30 Hz, scans, the control tick) therefore runs on :class:`WaitLoop` threads
+that wait on their own entities only; the executor keeps the rare ones (goals, services,
+parameters, lifecycle, ``/clock``, the health timers).
+
+The entities stay the node's own (same names, QoS and graph as before) but are created in
+:data:`NOT_EXECUTED`, a callback group no executor runs, so only their loop takes them. A loop
+runs its callbacks one at a time, in its own thread: a timer's when it is due, a guard
+condition's after each trigger, a subscription's for every message waiting, in order. A
+callback that raises ends the loop; :attr:`WaitLoop.failure` holds the exception and
+``on_failure`` is told (the navigator stops the robot and its program exits, as it did when an
+exception ended the executor's spin).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from contextlib import ExitStack
+import threading
+
+from rclpy.callback_groups import CallbackGroup
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+from rclpy.timer import Timer
+
+WAIT_S = 1.0  # [s] longest wait (then the loop checks whether its context is shut down)
+JOIN_S = 1.0  # [s] longest wait for a callback in flight when closing
+
+
+class NotExecuted(CallbackGroup):
+    """A callback group whose entities no executor waits on (a :class:`WaitLoop` takes them)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+    def ending_execution(self, entity) -> None:
+        pass
+
+
+NOT_EXECUTED = NotExecuted()
+
+
+class WaitLoop:
+    """
+    Wait on subscriptions, timers and guard conditions of ``node`` in a thread named ``name``.
+
+    Add the entities (created with ``callback_group=NOT_EXECUTED``), then :meth:`start`.
+
+    :param on_failure: called on the loop's thread with the exception that ended it (must not
+        raise).
+    """
+
+    def __init__(self, node: Node, name: str,
+                 on_failure: Callable[[BaseException], None]) -> None:
+        self._context = node.context
+        self._on_failure = on_failure
+        self.failure: BaseException | None = None
+        self._subs: list[Subscription] = []
+        self._timers: list[Timer] = []
+        self._guards: list[GuardCondition] = []
+        self._stop = threading.Event()
+        self._wake = GuardCondition(None, None, context=node.context)  # close() ends the wait
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def add_subscription(self, sub: Subscription) -> None:
+        self._subs.append(sub)
+
+    def add_timer(self, timer: Timer) -> None:
+        self._timers.append(timer)
+
+    def add_guard_condition(self, guard: GuardCondition) -> None:
+        self._guards.append(guard)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    @property
+    def alive(self) -> bool:
+        """Whether the thread runs (False before :meth:`start`, after a failure or close)."""
+        return self._thread.is_alive()
+
+    def close(self) -> None:
+        """End the loop (waits up to JOIN_S for a callback in flight)."""
+        self._stop.set()
+        try:
+            self._wake.trigger()
+        except Exception:  # noqa: BLE001 - the context is gone: the loop ends on its own
+            pass
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout=JOIN_S)
+        self._wake.destroy()
+
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except Exception as exc:  # noqa: BLE001 - reported; the program decides what follows
+            if self._stop.is_set() or not self._context.ok():
+                return
+            self.failure = exc
+            self._on_failure(exc)
+
+    def _loop(self) -> None:
+        subs, timers, guards = self._subs, self._timers, self._guards
+        wait_ns = int(WAIT_S * 1e9)
+        with ExitStack() as held:  # the handles stay valid while the loop uses them
+            held.enter_context(self._context.handle)
+            for entity in subs + timers + guards + [self._wake]:
+                held.enter_context(entity.handle)
+            wait_set = _rclpy.WaitSet(len(subs), len(guards) + 1, len(timers), 0, 0, 0,
+                                      self._context.handle)
+            while not self._stop.is_set():
+                wait_set.clear_entities()
+                for sub in subs:
+                    wait_set.add_subscription(sub.handle)
+                for guard in guards:
+                    wait_set.add_guard_condition(guard.handle)
+                wait_set.add_guard_condition(self._wake.handle)
+                for timer in timers:
+                    wait_set.add_timer(timer.handle)
+                wait_set.wait(wait_ns)
+                if self._stop.is_set() or not self._context.ok():
+                    return
+                ready = set(wait_set.get_ready_entities('timer'))
+                for timer in timers:
+                    if timer.handle.pointer in ready and timer.handle.is_timer_ready():
+                        timer.handle.call_timer()
+                        timer.callback()
+                ready = set(wait_set.get_ready_entities('guard_condition'))
+                for guard in guards:
+                    if guard.handle.pointer in ready:
+                        guard.callback()
+                ready = set(wait_set.get_ready_entities('subscription'))
+                for sub in subs:
+                    if sub.handle.pointer in ready:
+                        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) \
+                                is not None:
+                            sub.callback(taken[0])

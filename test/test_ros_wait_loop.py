@@ -1,0 +1,78 @@
+"""The navigator's executor-free threads (gnn_rl_nav.ros.wait_loop) over DDS, in this process."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+import rclpy.node
+from ros_helpers import isolated_domain, RosSession, wait_until
+from std_msgs.msg import String
+
+from gnn_rl_nav.ros.wait_loop import NOT_EXECUTED, WaitLoop
+
+
+@pytest.fixture
+def session():
+    with isolated_domain() as domain_id:
+        s = RosSession(domain_id)
+        try:
+            yield s
+        finally:
+            s.close()
+
+
+def test_wait_loop__runs_timer_guard_and_every_message_on_its_thread_not_the_executors(session):
+    node = session.add(rclpy.create_node('loop_test', context=session.context))
+    calls: dict[str, list] = {'timer': [], 'guard': [], 'msg': []}
+
+    def record(kind):
+        return lambda *args: calls[kind].append((threading.current_thread().name, *args))
+
+    loop = WaitLoop(node, 'test_loop', on_failure=record('failure'))
+    timer = node.create_timer(0.05, record('timer'), callback_group=NOT_EXECUTED)
+    guard = node.create_guard_condition(record('guard'), callback_group=NOT_EXECUTED)
+    sub = node.create_subscription(String, 'loop_topic', lambda m: calls['msg'].append(
+        (threading.current_thread().name, m.data)), 10, callback_group=NOT_EXECUTED)
+    for entity, add in ((timer, loop.add_timer), (guard, loop.add_guard_condition),
+                        (sub, loop.add_subscription)):
+        add(entity)
+    pub = session.node.create_publisher(String, 'loop_topic', 10)
+    loop.start()
+    try:
+        wait_until(lambda: len(calls['timer']) >= 4, 5.0, 'four timer calls')
+        guard.trigger()
+        wait_until(lambda: calls['guard'], 2.0, 'the guard callback')
+        wait_until(lambda: pub.get_subscription_count() > 0, 5.0, 'discovery')
+        for k in range(5):
+            pub.publish(String(data=str(k)))
+        wait_until(lambda: len(calls['msg']) >= 5, 5.0, 'five messages')
+        assert [d for _, d in calls['msg']] == ['0', '1', '2', '3', '4']  # each once, in order
+        names = {c[0] for kind in ('timer', 'guard', 'msg') for c in calls[kind]}
+        assert names == {'test_loop'}  # the session's executor runs none of them
+        assert loop.alive and loop.failure is None
+    finally:
+        loop.close()
+    assert not loop.alive
+    n = len(calls['timer'])
+    time.sleep(0.2)
+    assert len(calls['timer']) == n  # closed: no more calls
+
+
+def test_wait_loop__a_raising_callback_ends_it_and_reports_the_exception(session):
+    node = session.add(rclpy.create_node('loop_fail', context=session.context))
+    failures = []
+    loop = WaitLoop(node, 'failing', on_failure=failures.append)
+
+    def boom():
+        raise RuntimeError('tick broke')
+
+    loop.add_timer(node.create_timer(0.02, boom, callback_group=NOT_EXECUTED))
+    loop.start()
+    try:
+        wait_until(lambda: failures, 5.0, 'the failure')
+        wait_until(lambda: not loop.alive, 2.0, 'the loop to end')
+        assert isinstance(loop.failure, RuntimeError) and failures == [loop.failure]
+    finally:
+        loop.close()
