@@ -44,7 +44,9 @@ from gnn_rl_nav.core.robot import BURGER
 from gnn_rl_nav.core.status import NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 
-TARGET_P99_MS = 20.0
+TARGET_P99_MS = 10.0  # [ms] scan-in to cmd_vel-out p99 of issue 14 (was the 20 ms of issue 5)
+
+
 def _room_ranges(angles: np.ndarray, box=(-1.0, -0.7, 3.0, 1.2)) -> np.ndarray:
     """Ranges [m] from the origin to the inside of an axis-aligned box (xmin, ymin, xmax, ymax)."""
     c, s = np.cos(angles), np.sin(angles)
