@@ -513,3 +513,79 @@ def test_sqp__moves_the_start_towards_the_optimum():
         res = refiner.refine(q, p)
         assert ok and res.status == REFINE_SOLVED
         assert ((res.path - q) ** 2).sum() < ((start - q) ** 2).sum()
+
+
+def test_sqp__returns_the_golden_answers_of_the_backend_before_its_speed_up():
+    """
+    The speed-up of issue 14 changed no answer: the paths of ``test/fixtures/sqp_golden.json``.
+
+    They were made by the backend before it (checked equal bit for bit after it); 1e-9 m
+    leaves room only for a platform's last bits. Regenerate with ``make_sqp_golden.py`` only
+    for a deliberate change of what the backend returns.
+    """
+    import json
+    from pathlib import Path
+
+    golden = json.loads((Path(__file__).resolve().parent / 'fixtures' / 'sqp_golden.json')
+                        .read_text())
+    refiner = make_refiner('sqp')
+    assert {r['used'] for r in golden['rows']} >= {'sqp', 'repair'}
+    for row in golden['rows']:
+        res = refiner.refine(np.array(row['path_ref']), np.array(row['points']).reshape(-1, 2),
+                             np.array(row['margin']), golden['d_safe'])
+        assert res.status == row['status'] and refiner.last_stats['used'] == row['used']
+        np.testing.assert_allclose(res.path, np.array(row['path']), rtol=0.0, atol=1e-9)
+        assert res.feasible
+
+
+def test_sqp_evaluate__matches_the_geometry_slack_bit_for_bit():
+    """The SQP's fused evaluation (slack and what its linearisation reuses) is ``slack``'s."""
+    from gnn_rl_nav.core.refine.geometry import slack
+
+    rng = np.random.default_rng(4)
+    x = np.cumsum(rng.uniform(0.1, 0.25, (5, 2)), 0)
+    x[2] = x[1]  # a zero-length segment
+    pts = rng.uniform(-1.0, 2.0, (60, 2))
+    req = required(pts, rng.uniform(0.0, 0.1, 60), D_SAFE, 5)
+    ev = rf.sqp._evaluate(x, np.ascontiguousarray(pts.T), req)
+    assert np.array_equal(ev.sl, slack(x, pts, req))
+    assert np.array_equal(ev.d, segment_distances(x, pts))
+
+
+@pytest.mark.parametrize('count', [1, 2, 5])
+def test_sqp_largest_slack__chooses_as_the_full_sort_does(count):
+    """The bounded choice of the repair's starts equals the sort over every pair, ties included."""
+    from gnn_rl_nav.apps.bench_refine import make_cases
+    from gnn_rl_nav.core.refine.geometry import min_slack, slack
+    from gnn_rl_nav.core.refine.start import candidates
+
+    path, pts, mask, margin = make_cases(12, 4, seed=6)
+    for i in range(12):
+        real = mask[i].numpy()
+        q, p = path[i].numpy(), pts[i].numpy()[real]
+        req = required(p, margin[i].numpy()[real], D_SAFE, 5)
+        cand = candidates(q)
+        cand = np.concatenate((cand, cand[::7]))  # exact ties
+        full = np.argsort(-min_slack(slack(cand, p, req[None])), kind='stable')[:count]
+        np.testing.assert_array_equal(rf.sqp._largest_slack(cand, p, req, count), full)
+
+
+def test_feasible_start__does_not_depend_on_its_speed_settings(monkeypatch):
+    """The window and chunk of the start search change its time, never the start it finds."""
+    from gnn_rl_nav.apps.bench_refine import make_cases
+    import gnn_rl_nav.core.refine.start as start_mod
+
+    path, pts, mask, margin = make_cases(16, 3, seed=8)
+    inflated = D_SAFE + SqpSettings().start_inflation  # [m]
+    rows = []
+    for i in range(16):
+        real = mask[i].numpy()
+        p = pts[i].numpy()[real]
+        rows.append((path[i].numpy(), p, required(p, margin[i].numpy()[real], inflated, 5)))
+    found = [feasible_start(q, p, req, 1.0) for q, p, req in rows]
+    for window, chunk in ((1000, 48), (5, 6), (17, 30)):
+        monkeypatch.setattr(start_mod, 'START_WINDOW', window)
+        monkeypatch.setattr(start_mod, 'START_CHUNK', chunk)
+        for (q, p, req), (start, ok) in zip(rows, found, strict=True):
+            start2, ok2 = feasible_start(q, p, req, 1.0)
+            assert ok2 == ok and np.array_equal(start2, start)

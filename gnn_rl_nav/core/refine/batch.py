@@ -47,14 +47,9 @@ def shape(x) -> str:
     return str(tuple(x.shape)) if hasattr(x, 'shape') else type(x).__name__
 
 
-def check_inputs(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
-                 margin: torch.Tensor | None):
-    """
-    Check shapes and values; return (path, obstacles, mask, margin) ready for use.
-
-    Masked-out obstacle entries may hold anything (NaN included): they are replaced by far-away
-    points. Raises ``ValueError`` naming the problem.
-    """
+def check_shapes(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
+                 margin: torch.Tensor | None) -> None:
+    """Check the types and shapes of :func:`check_inputs`; raise ``ValueError`` naming them."""
     if not torch.is_tensor(path_ref) or path_ref.dim() != 3 or path_ref.shape[-1] != 2:
         raise ValueError(f'path_ref must be a (B, n, 2) tensor, got {shape(path_ref)}')
     if not path_ref.is_floating_point():
@@ -71,6 +66,18 @@ def check_inputs(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Te
                          f'{"" if not torch.is_tensor(mask) else " " + str(mask.dtype)}')
     if margin is not None and (not torch.is_tensor(margin) or tuple(margin.shape) != (b, m)):
         raise ValueError(f'margin must be None or a ({b}, {m}) tensor, got {shape(margin)}')
+
+
+def check_inputs(path_ref: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor,
+                 margin: torch.Tensor | None):
+    """
+    Check shapes and values; return (path, obstacles, mask, margin) ready for use.
+
+    Masked-out obstacle entries may hold anything (NaN included): they are replaced by far-away
+    points. Raises ``ValueError`` naming the problem.
+    """
+    check_shapes(path_ref, obstacles, mask, margin)
+    b, m = mask.shape
     if not bool(torch.isfinite(path_ref).all()):
         raise ValueError('path_ref holds NaN or inf')
     dtype, device = path_ref.dtype, path_ref.device
@@ -112,15 +119,30 @@ def refine_rows(refiner, path_ref, obstacles, mask, margin=None, d_safe: float =
     :param refiner: a backend with the numpy ``refine`` of
         :class:`~gnn_rl_nav.core.refine.common.Refiner`.
     """
-    path_ref, obstacles, mask, margin = check_inputs(path_ref, obstacles, mask, margin)
+    # the checks of check_inputs, with its messages, on numpy arrays: for one robot the torch
+    # calls cost more than the solve (the rows only ever see their real points)
+    check_shapes(path_ref, obstacles, mask, margin)
+    ref_np = _np(path_ref)
+    if not np.isfinite(ref_np).all():
+        raise ValueError('path_ref holds NaN or inf')
+    obs_np = _np(obstacles).astype(ref_np.dtype, copy=False)
+    mask_np = _np(mask)
+    if not np.isfinite(obs_np[mask_np]).all():
+        raise ValueError('obstacles holds NaN or inf in a point whose mask is True')
+    marg_np = None
+    if margin is not None:
+        marg_np = _np(margin).astype(ref_np.dtype, copy=False)
+        real = marg_np[mask_np]
+        if not np.isfinite(real).all() or (real < 0.0).any():
+            raise ValueError('margin must be finite and >= 0 where the mask is True')
     x0 = check_x0(x0, path_ref)
     d_safe = check_d_safe(d_safe)
     bsz = path_ref.shape[0]
     paths, status, clearance = [], [], []
-    ref_np, obs_np, mask_np, marg_np = (_np(x) for x in (path_ref, obstacles, mask, margin))
     for i in range(bsz):
         real = mask_np[i]
-        res = refiner.refine(ref_np[i], obs_np[i][real], marg_np[i][real], d_safe,
+        res = refiner.refine(ref_np[i], obs_np[i][real],
+                             None if marg_np is None else marg_np[i][real], d_safe,
                              None if x0 is None else _np(x0[i]))
         paths.append(res.path)
         status.append(res.status)

@@ -38,33 +38,65 @@ def required(points: np.ndarray, margin: np.ndarray, clearance: float, n: int,
     return np.concatenate((r0[..., None, :], rest), -2)
 
 
-def closest(qx: np.ndarray, qy: np.ndarray, px: np.ndarray, py: np.ndarray):
+_XY_FIRST: dict[int, tuple[int, ...]] = {}  # ndim -> axes of xy_first
+
+
+def xy_first(a: np.ndarray) -> np.ndarray:
+    """Return a (..., 2) array's view with its last axis first, (2, ...) (``np.moveaxis``)."""
+    nd = a.ndim
+    axes = _XY_FIRST.get(nd)
+    if axes is None:
+        axes = _XY_FIRST.setdefault(nd, (nd - 1,) + tuple(range(nd - 1)))
+    return a.transpose(axes)
+
+
+def closest_xy(paths: np.ndarray, points_xy: np.ndarray):
     """
     Closest points of the path's segments (origin->q_1, ..., q_{n-1}->q_n) to points.
 
-    :param qx: (..., n) path x [m]; ``qy`` likewise.
-    :param px: (..., n or 1, K) point x [m]; ``py`` likewise.
-    :return: ``t`` (..., n, K) clamped projection parameter, ``wx``, ``wy`` (..., n, K) point
-        minus its closest segment point [m], ``ex``, ``ey`` (..., n, 1) segment vectors [m],
-        ``len2`` (..., n, 1) squared segment lengths (>= EPS_LEN2) [m^2].
+    x and y are stacked on a leading axis: on a robot's row of ~100 points the overhead of a
+    numpy call, not the arithmetic, is the cost, and this halves the calls. The values are
+    those of the plain formulas (``t = clip((p - a) . e / |e|^2, 0, 1)``, ``w = p - a - t e``),
+    bit for bit.
+
+    :param paths: (..., n, 2) paths [m].
+    :param points_xy: (2, ..., K) point x and y [m]; its middle dimensions broadcast against
+        the paths' leading ones.
+    :return: ``t`` (..., n, K) clamped projection parameter, ``w`` (2, ..., n, K) point minus
+        its closest segment point [m], ``e`` (2, ..., n, 1) segment vectors [m], ``len2``
+        (..., n, 1) squared segment lengths (>= EPS_LEN2) [m^2].
     """
-    zero = np.zeros_like(qx[..., :1])
-    ax = np.concatenate((zero, qx[..., :-1]), -1)[..., None]
-    ay = np.concatenate((zero, qy[..., :-1]), -1)[..., None]
-    ex = qx[..., None] - ax
-    ey = qy[..., None] - ay
-    len2 = np.maximum(ex * ex + ey * ey, EPS_LEN2)
-    apx = px - ax
-    apy = py - ay
-    t = np.clip((apx * ex + apy * ey) / len2, 0.0, 1.0)
-    return t, apx - t * ex, apy - t * ey, ex, ey, len2
+    q_lead, p_lead = paths.shape[:-2], points_xy.shape[1:-1]
+    dims = max(len(q_lead), len(p_lead))  # both get as many leading dimensions
+    q = xy_first(paths).reshape((2,) + (1,) * (dims - len(q_lead)) + paths.shape[:-1])
+    a = np.zeros(q.shape + (1,), dtype=paths.dtype)  # (2, ..., n, 1) segment starts
+    a[..., 1:, 0] = q[..., :-1]
+    e = q[..., None] - a
+    ee = e * e
+    len2 = ee[0] + ee[1]
+    np.maximum(len2, EPS_LEN2, out=len2)
+    p = points_xy.reshape((2,) + (1,) * (dims - len(p_lead)) + p_lead + (1, points_xy.shape[-1]))
+    ap = p - a  # (2, ..., n, K)
+    t = ap * e
+    t = t[0] + t[1]
+    t /= len2
+    np.maximum(t, 0.0, out=t)  # clip to [0, 1]
+    np.minimum(t, 1.0, out=t)
+    w = t * e
+    np.subtract(ap, w, out=w)
+    return t, w, e, len2
+
+
+def norm_xy(w: np.ndarray) -> np.ndarray:
+    """``sqrt(w_x^2 + w_y^2)`` of a stacked (2, ...) array, as written (not ``hypot``) [m]."""
+    d = w * w
+    d = d[0] + d[1]
+    return np.sqrt(d, out=d)
 
 
 def segment_distances(path: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(..., n, M) distance from every segment of ``path`` (..., n, 2) to every point [m]."""
-    _, wx, wy, _, _, _ = closest(path[..., 0], path[..., 1], points[..., None, :, 0],
-                                 points[..., None, :, 1])
-    return np.sqrt(wx * wx + wy * wy)
+    return norm_xy(closest_xy(path, xy_first(points))[1])
 
 
 def slack(path: np.ndarray, points: np.ndarray, req: np.ndarray,

@@ -7,18 +7,30 @@ It needs neither torch nor CasADi, so it is the navigator node's refinement on a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 import math
+from typing import NamedTuple
 
 import daqp
 import numpy as np
 
 from gnn_rl_nav.core.refine.common import RefineSettings, validate
-from gnn_rl_nav.core.refine.geometry import closest, min_slack, required, slack
+from gnn_rl_nav.core.refine.geometry import (
+    closest_xy,
+    min_slack,
+    norm_xy,
+    required,
+    slack,
+)
 from gnn_rl_nav.core.refine.row import RowRefiner
 from gnn_rl_nav.core.refine.start import candidates, feasible_start, verified
 
 REPAIR_NEAR = 0.6  # [m] slack from Q_ref of the points that choose the repair's starts
 REPAIR_STARTS = 2  # candidates the repair starts from, largest slack first
+# every k-th point (the scan's are in beam order) probes the candidates' slack in the repair's
+# choice of starts: a speed setting only, the choice is the same for any
+PROBE_STRIDE = 8
+PROBE_CHUNK = 8  # candidates whose exact slack is computed at once
 
 
 @dataclass(frozen=True)
@@ -65,8 +77,57 @@ class SqpSettings:
                         'step_tol': 'm'})
 
 
-def _linearised(x: np.ndarray, pts: np.ndarray, req: np.ndarray, sl: np.ndarray, k: int,
-                inflation: float, keep: bool):
+class _Eval(NamedTuple):
+    """
+    One path's segments against the row's points.
+
+    What the check of a step and the next linearisation both need, so that an accepted step's
+    evaluation is not computed again. The values are those of ``slack``, bit for bit
+    (:func:`~gnn_rl_nav.core.refine.geometry.closest_xy`).
+
+    ``sl``, ``t``, ``d``: (n, M) slack [m], projection parameter, distance [m]; ``w``: (2, n, M)
+    point minus closest segment point [m]; ``e``: (2, n, 1) segment vectors [m]; ``len2``:
+    (n, 1) squared segment lengths [m^2].
+    """
+
+    sl: np.ndarray
+    t: np.ndarray
+    w: np.ndarray
+    d: np.ndarray
+    e: np.ndarray
+    len2: np.ndarray
+
+
+def _evaluate(x: np.ndarray, pxy: np.ndarray, req: np.ndarray) -> _Eval:
+    """Evaluate path ``x`` (n, 2) against points ``pxy`` (2, M) [m], ``req`` (n, M) [m]."""
+    t, w, e, len2 = closest_xy(x, pxy)
+    d = norm_xy(w)
+    return _Eval(d - req, t, w, d, e, len2)
+
+
+@lru_cache(maxsize=64)
+def _layout(n: int, kk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Where a row's coefficients go in a flat constraint matrix of ``n * kk`` rows, ``2n + 3`` wide.
+
+    Columns ``0 .. 2n-1`` are the path's coordinates, ``2n`` the repair's elastic variable and
+    the last two take the first segment's coefficients of the fixed robot (then dropped).
+
+    :return: flat positions (2, n, kk) of ``t u`` and of ``(1 - t) u`` (x, then y), and the
+        (n, 1) segment numbers.
+    """
+    width = 2 * n + 3
+    j = np.arange(n)[:, None]
+    row = (j * kk + np.arange(kk)[None]) * width
+    xy = np.arange(2)[:, None, None]
+    out = (row + 2 * j + xy, row + (2 * j - 2) % width + xy, j)
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def _linearised(ev: _Eval, req: np.ndarray, k: int, inflation: float, keep: bool,
+                elastic: bool = False, want_curv: bool = False):
     """
     Linearised clearance constraints ``A dx <= b`` of the ``k`` pairs of least slack per segment.
 
@@ -75,37 +136,68 @@ def _linearised(x: np.ndarray, pts: np.ndarray, req: np.ndarray, sl: np.ndarray,
     (``dd/da = -(1 - t) u``, ``dd/db = -t u``), so ``d + J dx >= aim`` reads
     ``(1 - t) u . da + t u . db <= d - aim``.
 
-    :param x: (n, 2) iterate [m]; ``pts``: (M, 2); ``req``, ``sl``: (n, M) [m].
+    :param ev: the iterate's evaluation (:func:`_evaluate`); ``req``: (n, M) [m].
     :param keep: aim at ``min(r + inflation, max(d, r))`` (``x`` satisfies its own
         linearisation); else at ``r + inflation`` (the repair phase).
-    :return: ``A`` (R, 2n), ``b`` (R,).
+    :param elastic: add the column ``-1`` of the repair's elastic variable.
+    :param want_curv: also return what :func:`_lagrangian_hessian` needs (else None).
+    :return: ``A`` (R, 2n or 2n + 1), ``b`` (R,), the curvature data or None.
     """
-    n, m = sl.shape
+    n, m = ev.sl.shape
     if m > k:
-        idx = np.argpartition(sl, k - 1, axis=1)[:, :k]  # (n, k)
+        idx = ev.sl.argpartition(k - 1, axis=1)[:, :k]  # (n, k)
+        kk = k
     else:
         idx = np.broadcast_to(np.arange(m), (n, m))
-    px, py = pts[idx, 0], pts[idx, 1]
-    r = np.take_along_axis(req, idx, 1)
-    t, wx, wy, ex, ey, len2 = closest(x[:, 0], x[:, 1], px, py)
-    d = np.sqrt(wx * wx + wy * wy)
-    # a point on the segment: push it off along the segment's left normal
-    on = d < 1e-9
-    inv = 1.0 / np.maximum(d, 1e-9)
-    inv_len = 1.0 / np.sqrt(len2)
-    ux = np.where(on, -ey * inv_len, wx * inv)
-    uy = np.where(on, ex * inv_len, wy * inv)
-    aim = np.minimum(r + inflation, np.maximum(d, r)) if keep else r + inflation
-    kk = idx.shape[1]
-    a = np.zeros((n, kk, 2 * n))
-    j = np.arange(n)
-    a[j, :, 2 * j] = t * ux
-    a[j, :, 2 * j + 1] = t * uy
-    a[j[1:], :, 2 * j[1:] - 2] = (1.0 - t[1:]) * ux[1:]
-    a[j[1:], :, 2 * j[1:] - 1] = (1.0 - t[1:]) * uy[1:]
-    curv = {'seg': np.broadcast_to(j[:, None], (n, kk)).reshape(-1), 't': t.reshape(-1),
-            'ux': ux.reshape(-1), 'uy': uy.reshape(-1), 'd': d.reshape(-1)}
-    return a.reshape(n * kk, 2 * n), (d - aim).reshape(-1), curv
+        kk = m
+    pos_t, pos_rest, seg = _layout(n, kk)
+    flat = idx + _row_starts(n, m)  # (n, kk) into the flattened (n, M) arrays
+    t, d, r = ev.t.take(flat), ev.d.take(flat), req.take(flat)
+    w = ev.w.reshape(2, n * m).take(flat, axis=1)  # (2, n, kk)
+    if d.min() < 1e-9:
+        # a point on the segment: push it off along the segment's left normal
+        inv_len = 1.0 / np.sqrt(ev.len2)
+        normal = np.stack((-ev.e[1] * inv_len, ev.e[0] * inv_len))
+        u = np.where(d < 1e-9, normal, w * (1.0 / np.maximum(d, 1e-9)))
+    else:
+        u = w * (1.0 / d)  # (2, n, kk)
+    if inflation == 0.0:
+        aim = r  # (= min(r, max(d, r)), bit for bit)
+    else:
+        aim = np.minimum(r + inflation, np.maximum(d, r)) if keep else r + inflation
+    a = np.zeros((n * kk, 2 * n + 3))
+    flat_a = a.reshape(-1)
+    flat_a[pos_t] = t * u
+    flat_a[pos_rest] = (1.0 - t) * u
+    if elastic:
+        a[:, 2 * n] = -1.0
+    curv = None
+    if want_curv:
+        curv = {'seg': np.broadcast_to(seg, (n, kk)).reshape(-1), 't': t.reshape(-1),
+                'ux': u[0].reshape(-1), 'uy': u[1].reshape(-1), 'd': d.reshape(-1)}
+    return a[:, :2 * n + int(elastic)], (d - aim).reshape(-1), curv
+
+
+@lru_cache(maxsize=256)
+def _row_starts(n: int, m: int) -> np.ndarray:
+    """(n, 1) index of each segment's first entry in a flattened (n, m) array."""
+    out = np.arange(n)[:, None] * m
+    out.setflags(write=False)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _fixed(nv: int, rows: int, elastic: float) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the QP's Hessian (``2 I``, or with the elastic variable's ``2 elastic``), -inf bounds.
+
+    Read-only: DAQP takes only writable buffers, so a caller passes a copy of ``h``.
+    """
+    h = 2.0 * np.eye(nv) if elastic <= 0.0 else np.diag(np.r_[np.full(nv, 2.0), 2.0 * elastic])
+    low = np.full(rows, -1e30)
+    h.setflags(write=False)
+    low.setflags(write=False)
+    return h, low
 
 
 def _lagrangian_hessian(lam: np.ndarray, curv: dict, n: int, floor: float) -> np.ndarray:
@@ -134,6 +226,43 @@ def _lagrangian_hessian(lam: np.ndarray, curv: dict, n: int, floor: float) -> np
     return h
 
 
+def _largest_slack(cand: np.ndarray, pts: np.ndarray, req: np.ndarray,
+                   count: int) -> np.ndarray:
+    """
+    Return the ``count`` candidates of largest min slack, largest first (ties: lower first).
+
+    As ``argsort(-min_slack(slack(cand, pts, req[None])), kind='stable')[:count]``, without
+    checking every candidate against every point: the slack from every
+    :data:`PROBE_STRIDE`-th point bounds a candidate's from above, and candidates are checked
+    exactly in the order of that bound, :data:`PROBE_CHUNK` at a time, while their bound
+    reaches the ``count``-th largest exact slack so far. A candidate left out has a bound,
+    hence a slack, below that, so it cannot be in the answer.
+
+    :param cand: (C, n, 2) [m]; ``pts``: (M, 2) [m]; ``req``: (n, M) [m].
+    """
+    c = cand.shape[0]
+    count = min(count, c)
+    if c == 0 or pts.shape[0] == 0:
+        return np.arange(count)
+    probe = slice(None, None, PROBE_STRIDE)
+    bound = min_slack(slack(cand, pts[probe], req[None, :, probe]))  # (C,) >= exact
+    todo = np.argsort(-bound, kind='stable')
+    bound = bound[todo]
+    exact = np.full(c, -math.inf)
+    done = 0
+    while todo.size:
+        if done >= count:  # only a candidate that can reach the count-th largest
+            keep = bound >= np.partition(exact, c - count)[c - count]
+            todo, bound = todo[keep], bound[keep]
+            if not todo.size:
+                break
+        chunk = todo[:PROBE_CHUNK]
+        exact[chunk] = min_slack(slack(cand[chunk], pts, req[None]))
+        done += chunk.size
+        todo, bound = todo[PROBE_CHUNK:], bound[PROBE_CHUNK:]
+    return np.argsort(-exact, kind='stable')[:count]
+
+
 class SqpRefiner(RowRefiner):
     """
     Feasible SQP for Eq. 11 on one robot: the path it returns keeps the clearance everywhere.
@@ -159,7 +288,11 @@ class SqpRefiner(RowRefiner):
 
     Why: Ipopt spends 0.2-0.5 ms per iteration here on MUMPS and CasADi overhead; a dense
     dual active-set QP of 10 variables and ~40 constraints takes microseconds, and numpy does
-    the rest.
+    the rest. On a robot's ~100 points numpy's cost is its calls, not their arithmetic, so the
+    evaluation of an accepted step is reused for the next linearisation (:class:`_Eval`), x
+    and y are stacked (half the calls), and the start search and the repair's choice of starts
+    leave out candidates by bounds that cannot change their answer: the backend returns what it
+    returned before, bit for bit (``test/fixtures/sqp_golden.json``).
 
     ``last_stats``: ``'used'`` (``'sqp'``, ``'start'``, ``'warm_start'``, ``'repair'``,
     ``'failed'`` or ``'unchanged'``), ``'iterations'``, ``'qp_failures'``.
@@ -187,7 +320,9 @@ class SqpRefiner(RowRefiner):
         pts, margin, req = pts[near], margin[near], req[:, near]
         start_req = required(pts, margin, d_safe + s.start_inflation, n) \
             if s.start_inflation > 0.0 else req
-        x, found = feasible_start(ref, pts, start_req, p.max_shift)
+        cand = candidates(ref)
+        cand = cand[np.abs(cand - ref).max((-2, -1)) <= p.max_shift]
+        x, found = feasible_start(ref, pts, start_req, p.max_shift, cand)
         used = 'start' if found else 'failed'
         cost = float(((x - ref) ** 2).sum()) if found else math.inf
         if x0 is not None and np.abs(x0 - ref).max() <= p.max_shift \
@@ -195,8 +330,9 @@ class SqpRefiner(RowRefiner):
             warm_cost = float(((x0 - ref) ** 2).sum())
             if warm_cost < cost:
                 x, cost, used = x0.copy(), warm_cost, 'warm_start'
+        ref_slack = slack(ref, pts, req)
         if used == 'failed':
-            x = self._repair(ref, pts, req)
+            x = self._repair(ref, pts, req, cand, ref_slack)
             if x is None:
                 self.last_stats['used'] = 'failed'
                 return None
@@ -204,13 +340,8 @@ class SqpRefiner(RowRefiner):
         # every later iterate costs no more, so its points lie within sqrt(cost) of Q_ref's:
         # a point farther than that plus its clearance from Q_ref's segments stays clear
         tube = math.sqrt(cost) + p.feas_tol
-        keep = (slack(ref, pts, req) <= tube).any(0)
+        keep = (ref_slack <= tube).any(0)
         return self._iterate(ref, pts[keep], req[:, keep], x, cost, used)
-
-    def _box(self, x: np.ndarray, ref: np.ndarray, trust: float):
-        shift = self.problem.max_shift
-        xf, rf = x.reshape(-1), ref.reshape(-1)
-        return np.maximum(-trust, rf - shift - xf), np.minimum(trust, rf + shift - xf)
 
     def _qp(self, f: np.ndarray, a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             elastic: float = 0.0, h: np.ndarray | None = None, lam_out: list | None = None):
@@ -218,19 +349,20 @@ class SqpRefiner(RowRefiner):
         Solve ``min dx^2 + f dx`` s.t. ``a dx <= b``, ``lo <= dx <= hi``; the step or None.
 
         :param elastic: > 0: the constraints become ``a dx <= b + e``, ``e >= 0``, with
-            ``elastic * e^2`` added to the cost (always feasible: the least-violation step).
+            ``elastic * e^2`` added to the cost (always feasible: the least-violation step);
+            ``a`` then already holds the column ``-1`` of ``e`` (``_linearised(elastic=True)``).
         """
         nv = f.shape[0]
+        fixed_h, low = _fixed(nv, b.shape[0], elastic)
         if h is None:
-            h = 2.0 * np.eye(nv)
+            h = fixed_h.copy()
         if elastic > 0.0:
-            h = np.diag(np.r_[np.full(nv, 2.0), 2.0 * elastic])
-            f = np.r_[f, 0.0]
-            a = np.c_[a, -np.ones(a.shape[0])]
-            lo, hi = np.r_[lo, 0.0], np.r_[hi, 1e30]
+            f = np.concatenate((f, (0.0,)))
+            lo, hi = np.concatenate((lo, (0.0,))), np.concatenate((hi, (1e30,)))
         bu = np.concatenate((hi, b))
-        bl = np.concatenate((lo, np.full(b.shape, -1e30)))
-        step, _, flag, info = daqp.solve(h, f, a, bu, bl)
+        bl = np.concatenate((lo, low))
+        # (a is a column slice: a copy, as older DAQP wrappers take only C-contiguous arrays)
+        step, _, flag, info = daqp.solve(h, f, np.ascontiguousarray(a), bu, bl)
         if flag < 1:
             self.last_stats['qp_failures'] += 1
             return None
@@ -238,48 +370,54 @@ class SqpRefiner(RowRefiner):
             lam_out.append(np.asarray(info['lam'])[len(lo):])
         return np.asarray(step)[:nv]
 
-    def _repair(self, ref: np.ndarray, pts: np.ndarray, req: np.ndarray) -> np.ndarray | None:
-        """Step 1's repair: a verified path from the candidates of largest slack, or None."""
-        p = self.problem
-        cand = candidates(ref)
-        cand = cand[np.abs(cand - ref).max((-2, -1)) <= p.max_shift]
+    def _repair(self, ref: np.ndarray, pts: np.ndarray, req: np.ndarray, cand: np.ndarray,
+                ref_slack: np.ndarray) -> np.ndarray | None:
+        """
+        Step 1's repair: a verified path from the candidates of largest slack, or None.
+
+        :param cand: the start candidates inside the box; ``ref_slack``: Q_ref's slack (n, M).
+        """
         # the starts are the candidates of largest slack from the points within REPAIR_NEAR of
         # Q_ref's segments (those that block it; the repair's steps see every point)
-        near = (slack(ref, pts, req) <= REPAIR_NEAR).any(0)
-        worst = min_slack(slack(cand, pts[near], req[None, :, near]))
-        for k in np.argsort(-worst, kind='stable')[:REPAIR_STARTS]:
-            x = self._repair_from(cand[k], ref, pts, req)
+        near = (ref_slack <= REPAIR_NEAR).any(0)
+        pxy = np.ascontiguousarray(pts.T)
+        for k in _largest_slack(cand, pts[near], req[:, near], REPAIR_STARTS):
+            x = self._repair_from(cand[k], ref, pxy, req)
             if x is not None:
                 return x
         return None
 
-    def _repair_from(self, x: np.ndarray, ref: np.ndarray, pts: np.ndarray,
+    def _repair_from(self, x: np.ndarray, ref: np.ndarray, pxy: np.ndarray,
                      req: np.ndarray) -> np.ndarray | None:
         p, s = self.problem, self.settings
         n = ref.shape[0]
-        sl = slack(x, pts, req)
-        if float(sl.min()) >= -p.feas_tol:  # (a start search with an inflated clearance)
+        ev = _evaluate(x, pxy, req)
+        if float(ev.sl.min()) >= -p.feas_tol:  # (a start search with an inflated clearance)
             return x
-        merit = float((np.minimum(sl, 0.0) ** 2).sum())  # [m^2]
+        merit = float((np.minimum(ev.sl, 0.0) ** 2).sum())  # [m^2]
         zero = np.zeros(2 * n)
+        rf = ref.reshape(-1)
+        rlo, rhi = rf - p.max_shift, rf + p.max_shift
         for _ in range(s.repair_iter):
             self.last_stats['iterations'] += 1
-            a, b, _ = _linearised(x, pts, req, sl, s.segment_points, s.inflation, keep=False)
-            lo, hi = self._box(x, ref, p.max_shift)
+            a, b, _ = _linearised(ev, req, s.segment_points, s.inflation, keep=False,
+                                  elastic=True)
+            xf = x.reshape(-1)
+            lo, hi = np.maximum(-p.max_shift, rlo - xf), np.minimum(p.max_shift, rhi - xf)
             step = self._qp(zero, a, b, lo, hi, elastic=s.elastic)
             if step is None:
                 return None
             step = step.reshape(n, 2)
             for frac in (1.0, 0.5, 0.25):
-                c = x + frac * step
-                sl_c = slack(c, pts, req)
-                merit_c = float((np.minimum(sl_c, 0.0) ** 2).sum())
+                c = x + step if frac == 1.0 else x + frac * step
+                ev_c = _evaluate(c, pxy, req)
+                merit_c = float((np.minimum(ev_c.sl, 0.0) ** 2).sum())
                 if merit_c < merit:  # less squared violation over all pairs
-                    x, sl, merit = c, sl_c, merit_c
+                    x, ev, merit = c, ev_c, merit_c
                     break
             else:
                 return None
-            if float(sl.min()) >= -p.feas_tol:
+            if float(ev.sl.min()) >= -p.feas_tol:
                 return x
         return None
 
@@ -287,14 +425,19 @@ class SqpRefiner(RowRefiner):
         p, s = self.problem, self.settings
         n = ref.shape[0]
         trust = s.trust
-        sl = slack(x, pts, req)
+        pxy = np.ascontiguousarray(pts.T)  # (2, M)
+        ev = _evaluate(x, pxy, req)
+        rf = ref.reshape(-1)
+        rlo, rhi = rf - p.max_shift, rf + p.max_shift
         for _ in range(s.max_iter):
             self.last_stats['iterations'] += 1
-            a, b, curv = _linearised(x, pts, req, sl, s.segment_points, s.inflation, keep=True)
-            lo, hi = self._box(x, ref, trust)
+            a, b, curv = _linearised(ev, req, s.segment_points, s.inflation, keep=True,
+                                     want_curv=s.curvature)
+            xf = x.reshape(-1)
+            lo, hi = np.maximum(-trust, rlo - xf), np.minimum(trust, rhi - xf)
             f = 2.0 * (x - ref).reshape(-1)
             lam: list = []
-            step = self._qp(f, a, b, lo, hi, lam_out=lam)
+            step = self._qp(f, a, b, lo, hi, lam_out=lam if s.curvature else None)
             if step is None:
                 break
             if s.curvature and lam[0].max(initial=0.0) > 1e-9:
@@ -306,14 +449,14 @@ class SqpRefiner(RowRefiner):
             biggest = float(np.abs(step).max())
             moved = False
             for frac in (1.0, 0.5, 0.25):
-                c = x + frac * step
+                c = x + step if frac == 1.0 else x + frac * step
                 c_cost = float(((c - ref) ** 2).sum())
                 if c_cost > cost:
                     continue
-                sl_c = slack(c, pts, req)
-                if float(sl_c.min()) >= -p.feas_tol:
+                ev_c = _evaluate(c, pxy, req)
+                if float(ev_c.sl.min()) >= -p.feas_tol:
                     gain = cost - c_cost
-                    x, sl, cost, moved = c, sl_c, c_cost, True
+                    x, ev, cost, moved = c, ev_c, c_cost, True
                     used = 'sqp' if used in ('start', 'warm_start') else used
                     break
             if not moved:

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from gnn_rl_nav.core.refine.geometry import closest, min_slack, slack
+from gnn_rl_nav.core.refine.geometry import min_slack, slack
 
 # Start candidates: Q_ref turned about the robot, its tail (after q_2) turned about q_2, by
 # these angles [rad], and Q_ref moved sideways by START_OFFSETS; each also pulled towards the
@@ -20,6 +20,9 @@ START_ANGLES = tuple(math.radians(a) for a in (0, 8, -8, 16, -16, 25, -25, 35, -
 START_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)
 START_OFFSETS = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.45, -0.45, 0.6, -0.6)  # [m] sideways
 START_CHUNK = 48  # (start of the search: START_CHUNK // 6 candidates checked at once)
+# (start of the search: candidates checked against the blocking points at once, cheapest
+# first; half of the starts are found among the ~40 cheapest of ~190)
+START_WINDOW = 96
 # fractions of the way from the start to a solver's path that failed the verification
 BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 
@@ -54,14 +57,8 @@ def verified(paths: np.ndarray, points: np.ndarray, req: np.ndarray,
     return min_slack(slack(paths, points, req)) >= -feas_tol
 
 
-def _clear(paths: np.ndarray, points: np.ndarray, req: np.ndarray) -> np.ndarray:
-    """(C, n, K) distance - req of paths (C, n, 2) from points (K, 2), ``req`` (n, K) [m]."""
-    _, wx, wy, _, _, _ = closest(paths[..., 0], paths[..., 1], points[:, 0], points[:, 1])
-    return np.sqrt(wx * wx + wy * wy) - req
-
-
 def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
-                   max_shift: float) -> tuple[np.ndarray, bool]:
+                   max_shift: float, cand: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """
     Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
 
@@ -69,38 +66,48 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
     :data:`START_OFFSETS`, :data:`START_SCALES`; one is Q_ref itself), less those outside the
     box ``|q - q_ref| <= max_shift``; checked cheapest first against every point.
 
-    The search is exact but cheap: every live candidate is first checked against a small
-    *blocking* set of points (those Q_ref violates, then each point that made a cheaper
-    candidate fail), and only the cheapest survivors against all points.
+    The search is exact but cheap: the live candidates (:data:`START_WINDOW` at a time,
+    cheapest first) are first checked against a small *blocking* set of points (the point each
+    segment of Q_ref violates most, then each point that made a cheaper candidate fail), and
+    only the cheapest survivors against all points. A candidate the blocking set removes
+    violates a real point, so the set changes only the time, never the answer.
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
+    :param cand: the candidates inside the box, if the caller has them already (C, n, 2) [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
     """
-    cand = candidates(q_ref)
-    cand = cand[np.abs(cand - q_ref).max((-2, -1)) <= max_shift]
+    if cand is None:
+        cand = candidates(q_ref)
+        cand = cand[np.abs(cand - q_ref).max((-2, -1)) <= max_shift]
     cand = cand[np.argsort(((cand - q_ref) ** 2).sum((-2, -1)), kind='stable')]  # cheapest first
     if points.shape[0] > 0:
         # a point farther than the longest candidate reaches plus its clearance cannot matter
-        reach = np.linalg.norm(cand, axis=-1).max() + req.max()
+        reach = math.sqrt(float((cand * cand).sum(-1).max())) + req.max()
         near = np.linalg.norm(points, axis=-1) <= reach
         points, req = points[near], req[:, near]
     if points.shape[0] == 0:
         return cand[0], True
-    block = np.flatnonzero(_clear(q_ref[None], points, req)[0].min(0) < 0.0)
-    live = np.arange(cand.shape[0])
-    while live.size:
-        if block.size:
-            ok = _clear(cand[live], points[block], req[:, block]).min((-2, -1)) >= 0.0
-            live = live[ok]
-        first = live[:START_CHUNK // 6]  # the cheapest survivors, against every point
-        if not first.size:
-            break
-        slack_ = _clear(cand[first], points, req)  # (F, n, M)
-        ok = slack_.min((-2, -1)) >= 0.0
-        if ok.any():  # every cheaper candidate failed: this one is the closest
-            return cand[first[int(ok.argmax())]], True
-        block = np.union1d(block, slack_.min(1).argmin(-1))  # what made each of them fail
-        live = live[first.size:]
+    ref_clear = slack(q_ref[None], points, req)[0]  # (n, M)
+    block = ref_clear.argmin(1)  # (a point twice is only checked twice)
+    block = block[ref_clear[:, block].min(0) < 0.0]
+    for low in range(0, cand.shape[0], START_WINDOW):
+        live = np.arange(low, min(low + START_WINDOW, cand.shape[0]))
+        fresh = block
+        while live.size:
+            if fresh.size:  # the live candidates passed every earlier blocking point
+                ok = slack(cand[live], points[fresh], req[:, fresh]).min((-2, -1)) >= 0.0
+                live = live[ok]
+            first = live[:START_CHUNK // 6]  # the cheapest survivors, against every point
+            if not first.size:
+                break
+            slack_ = slack(cand[first], points, req)  # (F, n, M)
+            ok = slack_.min((-2, -1)) >= 0.0
+            if ok.any():  # every cheaper candidate failed: this one is the closest
+                return cand[first[int(ok.argmax())]], True
+            # what made each of them fail (not yet a blocking point: they passed those)
+            fresh = slack_.min(1).argmin(-1)
+            block = np.concatenate((block, fresh))
+            live = live[first.size:]
     return q_ref, False
 
 
