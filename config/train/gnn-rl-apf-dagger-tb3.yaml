@@ -12,7 +12,7 @@
 # Every key is a TrainSettings field (gnn_rl_nav/train/ppo.py).
 method: gnn-rl-apf
 seed: 6
-init_policy: gnn_rl_nav/policies/gnn-rl-apf.pt   # the shipped policy (stage 2)
+init_policy: checkpoints/gnn-rl-apf-stage2.pt   # stage 2 (shipped until 2026-12-15; its card beside it)
 robots: [4, 8, 12, 20]
 worlds: [8, 5, 4, 3]
 realism: [ideal, train, 'train:scan_hz=10.0', train]

@@ -6,7 +6,7 @@
 # runs/gnn-rl-apf-tb3 --resume`. Every key is a TrainSettings field (gnn_rl_nav/train/ppo.py).
 method: gnn-rl-apf
 seed: 3
-init_policy: gnn_rl_nav/policies/gnn-rl-apf.pt   # the shipped policy (stage 2)
+init_policy: checkpoints/gnn-rl-apf-stage2.pt   # stage 2 (shipped until 2026-12-15; its card beside it)
 robots: [4, 8, 12, 16]
 worlds: [8, 5, 4, 3]
 realism: [train, train, 'train:scan_hz=10.0', train]
