@@ -3,6 +3,8 @@ Fixtures of every test module (pytest finds them here: no imports in the test fi
 
 * ``ros``: one test's isolated ROS (a held domain id, the pytest process's rclpy session, the
   processes it starts, stopped and their output printed at the end; see ``ros_helpers.Ros``);
+* ``session``: the pytest process's rclpy session in a held domain id, for tests that build
+  their own nodes (``ros_helpers.RosSession``);
 * ``untrained_policy``: a real policy file with untrained weights (plumbing tests);
 * ``shipped_policy``: the shipped trained policy, or ``GNN_RL_NAV_TEST_POLICY``; skips the test
   when there is none.
@@ -51,6 +53,19 @@ def ros(tmp_path, _awake_cpu):
             yield env
         finally:
             env.close()
+
+
+@pytest.fixture
+def session(_awake_cpu):
+    """Give one test an rclpy session in an isolated ROS domain (see ``ros_helpers``)."""
+    from ros_helpers import isolated_domain, RosSession
+
+    with isolated_domain() as domain_id:
+        s = RosSession(domain_id)
+        try:
+            yield s
+        finally:
+            s.close()
 
 
 @pytest.fixture(scope='session')

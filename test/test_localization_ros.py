@@ -10,7 +10,7 @@ from geometry_msgs.msg import PoseWithCovarianceStamped
 import pytest
 import rclpy.node
 from rclpy.parameter import Parameter
-from ros_helpers import isolated_domain, RosSession, wait_until
+from ros_helpers import wait_until
 
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.pose_input import fix_from_msg, PoseInput
@@ -46,16 +46,6 @@ def test_fix_from_msg__refuses_another_frame_nan_and_a_zero_quaternion():
     msg.pose.pose.orientation.w = 0.0
     with pytest.raises(ValueError, match='quaternion'):
         fix_from_msg(msg, 'map')
-
-
-@pytest.fixture
-def session():
-    with isolated_domain() as domain_id:
-        s = RosSession(domain_id)
-        try:
-            yield s
-        finally:
-            s.close()
 
 
 def _navigator_node(session, pose_source: str, **params):

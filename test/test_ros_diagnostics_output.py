@@ -6,26 +6,15 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
-import pytest
 import rclpy.node
 from rclpy.parameter import Parameter
-from ros_helpers import isolated_domain, median_period, RosSession
+from ros_helpers import median_period
 from visualization_msgs.msg import Marker, MarkerArray
 
 from gnn_rl_nav.core.health import HealthCounters, Level
 from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE
 from gnn_rl_nav.ros.diagnostics import level_of, values_of
 from gnn_rl_nav.ros.health_output import HealthOutput, NavigatorView
-
-
-@pytest.fixture
-def session():
-    with isolated_domain() as domain_id:
-        s = RosSession(domain_id)
-        try:
-            yield s
-        finally:
-            s.close()
 
 
 class FakeNavigator:

@@ -5,22 +5,11 @@ from __future__ import annotations
 import threading
 import time
 
-import pytest
 import rclpy.node
-from ros_helpers import isolated_domain, RosSession, wait_until
+from ros_helpers import wait_until
 from std_msgs.msg import String
 
 from gnn_rl_nav.ros.wait_loop import NOT_EXECUTED, WaitLoop
-
-
-@pytest.fixture
-def session():
-    with isolated_domain() as domain_id:
-        s = RosSession(domain_id)
-        try:
-            yield s
-        finally:
-            s.close()
 
 
 def test_wait_loop__runs_timer_guard_and_every_message_on_its_thread_not_the_executors(session):

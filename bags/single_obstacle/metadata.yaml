@@ -6,32 +6,32 @@ rosbag2_bagfile_information:
       :[{\"name\":\"tb3_0\",\"start\":[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"circles\"\
       :[[4.0,4.0,0.3]],\"boxes\":[]},\"world_file\":\"/work/main/config/worlds/single.yaml\"\
       ,\"method\":\"gnn-rl-apf-lagrangian\",\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\"\
-      :\"254f599bc294acdf8044601ea5bd4ef0efd875afbef06e61bd78b1c4ff3926fd\",\"navigator_params\"\
+      :\"e242d3dc6428a765508c31ad043cf80813f30d67bb95bcd2d2b466dc427d3040\",\"navigator_params\"\
       :{\"method\":\"gnn-rl-apf-lagrangian\"},\"robots\":[{\"name\":\"tb3_0\",\"initial_pose\"\
       :[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"commands\":[\"/work/main/.venv/bin/fake_robot
       --ros-args -r __node:=fake_world -p mode:=sim -p world:=/work/main/config/worlds/single.yaml
       -p send_goals:=false\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1797197768.87}"
+      ],\"recorded_unix_s\":1797332302.961}"
   duration:
-    nanoseconds: 20966697207
+    nanoseconds: 20523826645
   files:
   - duration:
-      nanoseconds: 20966697207
-    message_count: 1555
+      nanoseconds: 20523826645
+    message_count: 1551
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797197768975591039
-  message_count: 1555
+      nanoseconds_since_epoch: 1797332303284581818
+  message_count: 1551
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797197768975591039
+    nanoseconds_since_epoch: 1797332303284581818
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 105
+  - message_count: 103
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -54,7 +54,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 419
+  - message_count: 411
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -77,7 +77,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 198
+  - message_count: 201
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -123,7 +123,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 198
+  - message_count: 201
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -169,7 +169,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 209
+  - message_count: 213
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -192,7 +192,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 212
+  - message_count: 208
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

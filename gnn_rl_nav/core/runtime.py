@@ -300,8 +300,14 @@ class OnnxNavigator:
         clear = np.asarray(clearance, dtype=path.dtype).reshape(len(path))
         return refined, clear >= -refiner.problem.feas_tol
 
-    def act(self, obs: Observation) -> ArrayDecision:
-        """Decide the command of every robot of the batch (``Navigator.act``'s rules)."""
+    def act(self, obs: Observation, network: tuple | None = None) -> ArrayDecision:
+        """
+        Decide the command of every robot of the batch (``Navigator.act``'s rules).
+
+        :param network: optional ``(raw action, path_rl, k_rep of the policy)`` to use instead
+            of running the policy (a parity test feeds the torch network's output, so that the
+            rest of the pipeline is compared on identical inputs).
+        """
         t0 = time.perf_counter()
         s = self.settings
         b = len(obs.scan)
@@ -310,8 +316,8 @@ class OnnxNavigator:
         if not finite.all():
             obs = obs.zero_rows(~finite)
             status[~finite] = INVALID_INPUT
-        raw, path_rl, k_policy = self.policy.act(obs.scan, obs.goal, obs.vel, obs.nbr,
-                                                 obs.nbr_mask)
+        raw, path_rl, k_policy = network if network is not None else self.policy.act(
+            obs.scan, obs.goal, obs.vel, obs.nbr, obs.nbr_mask)
         k_rep = k_rep_used(s, k_policy)
         path = path_rl
         if s.method != 'gnn-rl':
