@@ -78,6 +78,10 @@ def test_odom_to_pose_twist__nan_or_zero_quaternion_is_a_value_error(field):
         msg.pose.pose.orientation.w = 0.0
     with pytest.raises(ValueError):
         conv.odom_to_pose_twist(msg)
+    from rclpy.serialization import serialize_message
+
+    with pytest.raises(ValueError):  # the raw reader refuses the same messages
+        conv.odom_from_cdr(serialize_message(msg))
 
 
 def test_compose_pose__initial_pose_then_odometry():
@@ -205,19 +209,6 @@ def test_odom_from_cdr__reads_what_odom_to_pose_twist_reads():
         want_pose, want_twist = conv.odom_to_pose_twist(msg)
         assert pose == pytest.approx(want_pose, abs=1e-12)
         assert twist == want_twist
-    for bad in ('nan_x', 'nan_w', 'zero_q'):
-        msg = Odometry()
-        msg.pose.pose.orientation.w = 1.0
-        if bad == 'nan_x':
-            msg.pose.pose.position.x = math.nan
-        elif bad == 'nan_w':
-            msg.twist.twist.angular.z = math.inf
-        else:
-            msg.pose.pose.orientation.w = 0.0
-        with pytest.raises(ValueError):
-            conv.odom_to_pose_twist(msg)
-        with pytest.raises(ValueError):
-            conv.odom_from_cdr(serialize_message(msg))
     with pytest.raises(ValueError):
         conv.odom_from_cdr(b'\x00\x01\x00\x00\x01')
 
