@@ -111,17 +111,16 @@ def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, meth
         got = onnx_nav.act(n_obs, (want.raw_action.numpy(), want.path_rl.numpy(),
                                    want.k_rep.numpy()))
         assert (got.status == want.status.numpy()).all()
+        points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)
         if capped:  # the same decisions, verified paths, the same commands on most rows
             same += int((np.abs(got.cmd - want.cmd.numpy()).max(1) <= tolerance).sum())
-            _verified(got, want, rt.obstacles(n_obs, SPEC, settings.robot_radius),
-                      settings.d_safe)
+            _verified(got, want, (points, mask, margin), settings.d_safe)
         else:
             _close(got.cmd, want.cmd, tolerance)
             _close(got.path, want.path, tolerance)
             same += len(got.cmd)
         agree += int((np.abs(full.cmd - want.cmd.numpy()).max(1) <= tolerance).sum())
         rows += len(got.cmd)
-        points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)
         apf_path = rt.apply_apf(got.path_rl, points, mask, got.k_rep, settings.r_safe, margin,
                                 settings.apf_max_shift, settings.apf_tangential)
         refined += int((np.abs(got.path - apf_path).max((1, 2)) > 1e-4).sum())
@@ -141,9 +140,10 @@ def _cluttered(policies, solver):
     n_obs = rt.build_observation(*world, SPEC)
     t_obs = observation.build_observation(*(torch.from_numpy(x) for x in world), SPEC)
     want = Navigator(policy, settings).act(t_obs)
-    full = rt.OnnxNavigator(onnx, settings).act(n_obs)
+    onnx_nav = rt.OnnxNavigator(onnx, settings)
+    full = onnx_nav.act(n_obs)
     _close(full.path_rl, want.path_rl, 1e-5)  # the exported network (see the episodes test)
-    got = rt.OnnxNavigator(onnx, settings).act(n_obs, (
+    got = onnx_nav.act(n_obs, (
         want.raw_action.numpy(), want.path_rl.numpy(), want.k_rep.numpy()))
     assert (np.abs(full.path - want.path.numpy()).max((1, 2)) <= 1e-3).mean() >= 0.95
     points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)

@@ -57,9 +57,13 @@ class GoalFields:
 
     def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cell (row, column) of (..., 2) world points [m], clipped to the grid."""
-        ny, nx = self.free.shape
-        ij = np.floor(xy / self.cell).astype(np.int64)
-        return np.clip(ij[..., 1], 0, ny - 1), np.clip(ij[..., 0], 0, nx - 1)
+        return cell_index(xy, self.cell, self.free.shape)
+
+
+def cell_index(xy: np.ndarray, cell: float, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Cell (row, column) of (..., 2) world points [m] on a grid of ``shape``, clipped to it."""
+    ij = np.floor(xy / cell).astype(np.int64)
+    return np.clip(ij[..., 1], 0, shape[0] - 1), np.clip(ij[..., 0], 0, shape[1] - 1)
 
 
 def free_grid(sc: Scenario, b: int, clearance: float, cell: float) -> np.ndarray:

@@ -179,9 +179,9 @@ class GoalDistance:
                 self._free[b, :f.free.shape[0], :f.free.shape[1]] = f.free
 
     def _cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        ny, nx = self._free.shape[1:]
-        ij = np.floor(xy / self.cell).astype(np.int64)
-        return np.clip(ij[..., 1], 0, ny - 1), np.clip(ij[..., 0], 0, nx - 1)
+        from gnn_rl_nav.sim.wavefront import cell_index
+
+        return cell_index(xy, self.cell, self._free.shape[1:])
 
     def __call__(self, ends: torch.Tensor, rows: torch.Tensor | None = None):
         """
