@@ -44,11 +44,15 @@ def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, ca
     last = json.loads((tmp_path / 'arena' / 'rows' / 'last_run.json').read_text())
     assert last['rows_run'] == 12 and last['jobs'] == 1 and last['wall_s'] > 0
     assert not (tmp_path / 'arena' / 'rows' / 'full_run.json').exists()
-    assert 'The latest run that computed rows: `gnn-rl-nav arena --robots' in text
-    # A second run reuses every row (resumable) and writes the same tables.
+    # ... once: this run is the latest that computed rows, so the header states it only once.
+    assert 'computed in this run' in text and 'The latest run that computed rows' not in text
+    # A second run reuses every row (resumable), writes the same tables and names the run
+    # that computed them.
     assert main(argv) == 0
     assert '12 reused, 0 to run' in capsys.readouterr().out
-    assert out.read_text().split('## How to read')[1] == text.split('## How to read')[1]
+    again = out.read_text()
+    assert again.split('## How to read')[1] == text.split('## How to read')[1]
+    assert 'The latest run that computed rows: `gnn-rl-nav arena --robots' in again
     assert json.loads((tmp_path / 'arena' / 'rows' / 'last_run.json').read_text()) == last
 
 

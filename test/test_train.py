@@ -308,3 +308,24 @@ def test_ship_card__a_shipped_start_with_a_card_keeps_its_stages_and_total(tmp_p
     assert '- **Stage 2** (runs/b): seed 2, 1,000 robot-steps, second' in card
     assert f'- **Stage 3** ({run}): seed 6, 50 robot-steps' in card
     assert '**Total:** 1,350 robot-steps, 0.95 h' in card and 'privileged' in card
+
+
+def test_training_maker__a_map_too_small_for_the_group_is_left_out_and_said(capsys):
+    from gnn_rl_nav.train.ppo import training_maker
+
+    make = training_maker(32, ('train_swap', 'circle'), (0.9, 0.1), seed=7)
+    assert 'train_swap left out' in capsys.readouterr().err  # 32 robots on its 3.5 m circle
+    for s in range(5):
+        sc = make(1, s)
+        assert sc.name == 'circle' and sc.start.shape[1] == 32  # the map that fits
+    with pytest.raises(ValueError, match='no training map fits a group of 32 robots'):
+        training_maker(32, ('train_swap',), (1.0,), seed=7)
+
+
+def test_settings__teacher_clearances_come_from_the_yaml(tmp_path):
+    cfg = tmp_path / 'c.yaml'
+    cfg.write_text('expert:\n  robot_soft: 0.4\n')
+    assert TrainSettings.from_yaml(cfg).expert.robot_soft == 0.4
+    cfg.write_text('expert:\n  robot_sof: 0.4\n')
+    with pytest.raises(TypeError, match='robot_sof'):
+        TrainSettings.from_yaml(cfg)

@@ -27,6 +27,7 @@ import json
 import math
 from pathlib import Path
 import random
+import sys
 import subprocess
 import time
 
@@ -42,7 +43,7 @@ from gnn_rl_nav.sim.fleet import FleetEnv
 from gnn_rl_nav.sim.realism import parse_profile
 from gnn_rl_nav.sim.scenarios import make_scenario
 from gnn_rl_nav.train.env import reward, RewardSettings
-from gnn_rl_nav.train.expert import Expert, GoalDistance
+from gnn_rl_nav.train.expert import Expert, ExpertSettings, GoalDistance
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,8 @@ class TrainSettings:
     measures progress along the shortest path around the true walls
     (:class:`~gnn_rl_nav.train.expert.GoalDistance`); the policy never sees the map.
     """
+    expert: ExpertSettings = field(default_factory=ExpertSettings)
+    """The teacher's clearances and weights (:class:`~gnn_rl_nav.train.expert.ExpertSettings`)."""
     bc_rollout: int = 64
     """Steps collected per DAgger iteration."""
     bc_updates: int = 60
@@ -164,6 +167,8 @@ class TrainSettings:
             data['reward'] = RewardSettings(**data['reward'])
         if 'policy' in data:
             data['policy'] = PolicyConfig(**data['policy'])
+        if 'expert' in data:
+            data['expert'] = ExpertSettings(**data['expert'])
         for key in ('robots', 'worlds', 'maps', 'map_weights', 'realism'):
             if key in data:
                 data[key] = tuple(data[key])
@@ -177,13 +182,40 @@ COMMAND_FILE = 'command.txt'  # in a run folder: the command that started the ru
 
 
 # -- environments ----------------------------------------------------------------------------
-def training_maker(robots: int, maps: tuple, weights: tuple, seed: int):
-    """Scenario maker drawing one of the training map types per reset."""
+def training_maker(robots: int, maps: tuple, weights: tuple, seed: int, probes: int = 8):
+    """
+    Scenario maker drawing one of the training map types per reset.
+
+    A map that cannot host ``robots`` (its generator refuses the count on one of ``probes``
+    seeds, or later on a draw, e.g. ``train_swap`` beyond 21 robots) is left out of this
+    group's draws, said on stderr; the other maps keep their relative weights. No map fitting
+    the group is an error.
+    """
+    choices = dict(zip(maps, weights, strict=True))
+
+    def refuse(name: str, exc: ValueError) -> None:
+        del choices[name]
+        if not choices:
+            raise ValueError(f'no training map fits a group of {robots} robots: {exc}')
+        print(f'training group of {robots} robots: {name} left out of its maps: {exc}',
+              file=sys.stderr, flush=True)
+
+    for name in maps:
+        for k in range(probes):
+            try:
+                make_scenario(name, 1, robots, seed + k)
+            except ValueError as exc:
+                refuse(name, exc)
+                break
     rng = random.Random(seed)
 
     def make(worlds: int, s: int):
-        name = rng.choices(maps, weights=weights)[0]
-        return make_scenario(name, worlds, robots, s)
+        while True:
+            name = rng.choices(tuple(choices), weights=tuple(choices.values()))[0]
+            try:
+                return make_scenario(name, worlds, robots, s)
+            except ValueError as exc:
+                refuse(name, exc)
 
     return make
 
@@ -352,7 +384,7 @@ def _start(st: TrainSettings, out: Path, resume: bool, progress: bool) -> _Run:
 
     # environments and logs
     fleet = Fleet(st)
-    expert = Expert(st.policy)
+    expert = Expert(st.policy, st.expert)
     navigator = Navigator(policy, NavigatorSettings(method=st.method, k_rep_mode='policy'))
     return _Run(st=st, out=out, gen=gen, policy=policy, optim=optim, state=state, fleet=fleet,
                 expert=expert, navigator=navigator, writer=_writer(out),
