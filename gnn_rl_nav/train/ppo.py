@@ -27,8 +27,8 @@ import json
 import math
 from pathlib import Path
 import random
-import sys
 import subprocess
+import sys
 import time
 
 import numpy as np
