@@ -492,6 +492,32 @@ def test_sqp__repairs_a_row_without_a_verified_start(monkeypatch):
     assert repaired >= 8, repaired
 
 
+def test_sqp__gives_up_a_repair_start_whose_steps_stall(monkeypatch):
+    """
+    A repair whose steps each remove less than REPAIR_SLOW of the violation stops early.
+
+    The QP steps are cut to 1 % (each removes ~2 % of the squared violation): after
+    REPAIR_SLOW_STEPS of them the only start is given up and the row fails safely, instead of
+    spending all ``repair_iter`` QPs.
+    """
+    path, pts, mask = cluster_cases(seed=7, count=1)
+    monkeypatch.setattr(rf.sqp, 'feasible_start', lambda q_ref, *args: (q_ref, False))
+    monkeypatch.setattr(rf.sqp, 'candidates', lambda q_ref: q_ref[None] + [0.0, 0.1])
+    qp = SqpRefiner._qp
+
+    def tiny_steps(self, *args, **kwargs):
+        step = qp(self, *args, **kwargs)
+        return None if step is None else 0.01 * step
+
+    monkeypatch.setattr(SqpRefiner, '_qp', tiny_steps)
+    refiner = make_refiner('sqp')
+    q = path[0].numpy()
+    res = refiner.refine(q, pts[0].numpy())
+    assert res.status == REFINE_FAILED and np.array_equal(res.path, q)
+    assert refiner.last_stats['iterations'] == rf.sqp.REPAIR_SLOW_STEPS
+    assert rf.sqp.REPAIR_SLOW_STEPS < SqpSettings().repair_iter
+
+
 def test_sqp__returns_its_verified_start_when_every_qp_fails(monkeypatch):
     """A QP solver that reports failure leaves the start path: verified, never worse."""
     path, pts, mask = cluster_cases(seed=8, count=4)
@@ -571,7 +597,11 @@ def test_sqp_largest_slack__chooses_as_the_full_sort_does(count):
 
 
 def test_feasible_start__does_not_depend_on_its_speed_settings(monkeypatch):
-    """The window and chunk of the start search change its time, never the start it finds."""
+    """
+    The window and chunk of the start search change its time, never the start it finds.
+
+    Nor do the caller's Q_ref distances (``ref_dist``, which spare it computing them again).
+    """
     from gnn_rl_nav.apps.bench_refine import make_cases
     import gnn_rl_nav.core.refine.start as start_mod
 
@@ -583,6 +613,9 @@ def test_feasible_start__does_not_depend_on_its_speed_settings(monkeypatch):
         p = pts[i].numpy()[real]
         rows.append((path[i].numpy(), p, required(p, margin[i].numpy()[real], inflated, 5)))
     found = [feasible_start(q, p, req, 1.0) for q, p, req in rows]
+    for (q, p, req), (start, ok) in zip(rows, found, strict=True):
+        start2, ok2 = feasible_start(q, p, req, 1.0, None, segment_distances(q, p))
+        assert ok2 == ok and np.array_equal(start2, start)
     for window, chunk in ((1000, 48), (5, 6), (17, 30)):
         monkeypatch.setattr(start_mod, 'START_WINDOW', window)
         monkeypatch.setattr(start_mod, 'START_CHUNK', chunk)

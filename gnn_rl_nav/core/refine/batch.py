@@ -150,9 +150,10 @@ def refine_rows(refiner, path_ref, obstacles, mask, margin=None, d_safe: float =
     dtype, device = path_ref.dtype, path_ref.device
     path = torch.from_numpy(np.stack(paths)).to(dtype=dtype, device=device) if bsz else \
         path_ref.clone()
-    clear = torch.tensor(clearance, dtype=dtype, device=device).reshape(bsz)
-    return RefineResult(path, torch.tensor(status, dtype=torch.int64, device=device).reshape(bsz),
-                        clear, clear >= -refiner.problem.feas_tol)
+    # (through numpy: torch.tensor of a list costs ~15 us, a tenth of a one-robot call's rest)
+    clear = torch.from_numpy(np.array(clearance, dtype=np.float64)).to(dtype=dtype, device=device)
+    status_t = torch.from_numpy(np.array(status, dtype=np.int64)).to(device=device)
+    return RefineResult(path, status_t, clear, clear >= -refiner.problem.feas_tol)
 
 
 def slack_t(path: torch.Tensor, obstacles: torch.Tensor, req: torch.Tensor,

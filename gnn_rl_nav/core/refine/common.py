@@ -13,7 +13,7 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from gnn_rl_nav.core.refine.geometry import min_slack, required, slack
+from gnn_rl_nav.core.refine.geometry import min_slack, required, segment_distances, slack
 
 REFINE_OK_UNCHANGED = 0  # Q_ref already feasible: returned as is, no solve
 REFINE_SOLVED = 1  # solved and verified feasible
@@ -169,8 +169,9 @@ def check_row(path_ref, points, margin=None, x0=None):
     return path, pts, marg, x0
 
 
-# (req (n, M) of the row) -> (path (n, 2) or None when unsolved)
-SolveRow = Callable[[np.ndarray], 'np.ndarray | None']
+# (req (n, M) of the row, Q_ref's segment distances (n, M) [m]) -> (path (n, 2) or None when
+# unsolved)
+SolveRow = Callable[[np.ndarray, np.ndarray], 'np.ndarray | None']
 
 
 def refine_row(path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray, d_safe: float,
@@ -179,13 +180,15 @@ def refine_row(path_ref: np.ndarray, points: np.ndarray, margin: np.ndarray, d_s
     Check Q_ref; where it violates the clearance, hand the row to ``solve``; assemble.
 
     A row ``solve`` leaves unsolved (``None``) keeps Q_ref and its clearance and gets
-    :data:`REFINE_FAILED`. Inputs as returned by :func:`check_row`.
+    :data:`REFINE_FAILED`. Inputs as returned by :func:`check_row`. ``solve`` also gets Q_ref's
+    segment distances, which its start search needs again.
     """
     req = required(points, margin, d_safe, path_ref.shape[0])
-    clearance = float(min_slack(slack(path_ref, points, req)))
+    ref_dist = segment_distances(path_ref, points)  # (n, M) [m]
+    clearance = float(min_slack(ref_dist - req))  # (= slack(path_ref, points, req))
     if clearance >= -feas_tol:
         return RowResult(path_ref.copy(), REFINE_OK_UNCHANGED, clearance, True)
-    q = solve(req)
+    q = solve(req, ref_dist)
     if q is None:
         return RowResult(path_ref.copy(), REFINE_FAILED, clearance, False)
     clearance = float(min_slack(slack(q, points, req)))

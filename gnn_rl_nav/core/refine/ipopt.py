@@ -235,12 +235,13 @@ class IpoptRefiner(RowRefiner):
         self.last_stats = {'used': 'unchanged'}
 
     def _solve_row(self, ref: np.ndarray, pts: np.ndarray, margin: np.ndarray, req: np.ndarray,
-                   d_safe: float, x0: np.ndarray | None) -> np.ndarray | None:
+                   d_safe: float, x0: np.ndarray | None,
+                   ref_dist: np.ndarray | None = None) -> np.ndarray | None:
         """Run steps 1-3 of the class docstring; the path, or None when the row fails."""
         p, s = self.problem, self.settings
         n = ref.shape[0]
         start_req = required(pts, margin, d_safe + s.start_inflation, n)
-        fresh, found = feasible_start(ref, pts, start_req, p.max_shift)
+        fresh, found = feasible_start(ref, pts, start_req, p.max_shift, None, ref_dist)
         warm = None
         if x0 is not None and np.abs(x0 - ref).max() <= p.max_shift \
                 and verified(x0[None], pts, req, p.feas_tol)[0]:

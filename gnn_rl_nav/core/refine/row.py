@@ -25,8 +25,8 @@ class RowRefiner:
     One robot at a time: a subclass sets ``problem`` and writes ``_start_row`` and ``_solve_row``.
 
     ``_start_row(n)`` prepares a row of ``n`` points (``last_stats`` as for an unchanged
-    Q_ref); ``_solve_row(ref, pts, margin, req, d_safe, x0)`` returns the path, or None when
-    the row fails.
+    Q_ref); ``_solve_row(ref, pts, margin, req, d_safe, x0, ref_dist)`` returns the path, or
+    None when the row fails (``ref_dist``: Q_ref's segment distances (n, M) [m]).
     """
 
     problem: RefineSettings
@@ -50,7 +50,8 @@ class RowRefiner:
         d_safe = check_d_safe(d_safe)
         self._start_row(path_ref.shape[0])
         return refine_row(path_ref, points, margin, d_safe, self.problem.feas_tol,
-                          lambda req: self._solve_row(path_ref, points, margin, req, d_safe, x0))
+                          lambda req, ref_dist: self._solve_row(path_ref, points, margin, req,
+                                                                d_safe, x0, ref_dist))
 
     def refine_batch(self, path_ref, obstacles, mask, margin=None, d_safe: float = D_SAFE,
                      x0=None):
@@ -63,5 +64,6 @@ class RowRefiner:
         raise NotImplementedError
 
     def _solve_row(self, ref: np.ndarray, pts: np.ndarray, margin: np.ndarray, req: np.ndarray,
-                   d_safe: float, x0: np.ndarray | None) -> np.ndarray | None:
+                   d_safe: float, x0: np.ndarray | None,
+                   ref_dist: np.ndarray | None = None) -> np.ndarray | None:
         raise NotImplementedError

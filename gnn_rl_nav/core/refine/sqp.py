@@ -20,6 +20,7 @@ from gnn_rl_nav.core.refine.geometry import (
     min_slack,
     norm_xy,
     required,
+    segment_distances,
     slack,
 )
 from gnn_rl_nav.core.refine.row import RowRefiner
@@ -27,9 +28,15 @@ from gnn_rl_nav.core.refine.start import candidates, feasible_start, verified
 
 REPAIR_NEAR = 0.6  # [m] slack from Q_ref of the points that choose the repair's starts
 REPAIR_STARTS = 2  # candidates the repair starts from, largest slack first
+# a repair start is given up after REPAIR_SLOW_STEPS steps in a row that each removed less than
+# REPAIR_SLOW of the squared violation: in 6,000 bench_refine cases (0, 6 and 20 neighbours)
+# such a start was never repaired later, and a failing row spends most of its time there (one
+# slow step alone is not enough: a start was repaired after a step that removed 6 %)
+REPAIR_SLOW = 0.1
+REPAIR_SLOW_STEPS = 2
 # every k-th point (the scan's are in beam order) probes the candidates' slack in the repair's
 # choice of starts: a speed setting only, the choice is the same for any
-PROBE_STRIDE = 8
+PROBE_STRIDE = 16
 PROBE_CHUNK = 8  # candidates whose exact slack is computed at once
 
 
@@ -274,8 +281,10 @@ class SqpRefiner(RowRefiner):
        largest slack (from the points within :data:`REPAIR_NEAR` of Q_ref's segments): QPs that
        move it least (``min ||dx||^2 + elastic e^2`` with the linearised constraints relaxed
        by ``e >= 0``, so always feasible) towards the clearance, each step taken if it lowers
-       the sum of squared violations, until the path verifies (then step 2) or
-       ``repair_iter`` QPs are spent (the row fails: the robot turns in place).
+       the sum of squared violations, until the path verifies (then step 2), or
+       ``repair_iter`` QPs are spent or :data:`REPAIR_SLOW_STEPS` steps in a row each removed
+       less than :data:`REPAIR_SLOW` of it (then the next start; after the last, the row fails:
+       the robot turns in place).
     2. *Steps*: around the iterate ``x`` the ``segment_points`` points of least slack per
        segment are linearised (see :func:`_linearised`; ``r_aim = min(r + inflation, max(d(x),
        r))``, so ``x`` satisfies its own linearisation); DAQP solves ``min ||x' - Q_ref||^2``
@@ -311,18 +320,20 @@ class SqpRefiner(RowRefiner):
         self.last_stats = {'used': 'unchanged', 'iterations': 0, 'qp_failures': 0}
 
     def _solve_row(self, ref: np.ndarray, pts: np.ndarray, margin: np.ndarray, req: np.ndarray,
-                   d_safe: float, x0: np.ndarray | None) -> np.ndarray | None:
+                   d_safe: float, x0: np.ndarray | None,
+                   ref_dist: np.ndarray | None = None) -> np.ndarray | None:
         p, s = self.problem, self.settings
         n = ref.shape[0]
         # a point out of reach of every path in the box can never be violated: drop it
         reach = float(np.linalg.norm(ref, axis=-1).max()) + math.sqrt(2.0) * p.max_shift
         near = np.linalg.norm(pts, axis=-1) - req.max(0) <= reach
         pts, margin, req = pts[near], margin[near], req[:, near]
+        ref_dist = segment_distances(ref, pts) if ref_dist is None else ref_dist[:, near]
         start_req = required(pts, margin, d_safe + s.start_inflation, n) \
             if s.start_inflation > 0.0 else req
         cand = candidates(ref)
         cand = cand[np.abs(cand - ref).max((-2, -1)) <= p.max_shift]
-        x, found = feasible_start(ref, pts, start_req, p.max_shift, cand)
+        x, found = feasible_start(ref, pts, start_req, p.max_shift, cand, ref_dist)
         used = 'start' if found else 'failed'
         cost = float(((x - ref) ** 2).sum()) if found else math.inf
         if x0 is not None and np.abs(x0 - ref).max() <= p.max_shift \
@@ -330,7 +341,7 @@ class SqpRefiner(RowRefiner):
             warm_cost = float(((x0 - ref) ** 2).sum())
             if warm_cost < cost:
                 x, cost, used = x0.copy(), warm_cost, 'warm_start'
-        ref_slack = slack(ref, pts, req)
+        ref_slack = ref_dist - req  # (= slack(ref, pts, req))
         if used == 'failed':
             x = self._repair(ref, pts, req, cand, ref_slack)
             if x is None:
@@ -398,6 +409,7 @@ class SqpRefiner(RowRefiner):
         zero = np.zeros(2 * n)
         rf = ref.reshape(-1)
         rlo, rhi = rf - p.max_shift, rf + p.max_shift
+        slow = 0  # steps in a row that removed less than REPAIR_SLOW of the violation
         for _ in range(s.repair_iter):
             self.last_stats['iterations'] += 1
             a, b, _ = _linearised(ev, req, s.segment_points, s.inflation, keep=False,
@@ -413,12 +425,15 @@ class SqpRefiner(RowRefiner):
                 ev_c = _evaluate(c, pxy, req)
                 merit_c = float((np.minimum(ev_c.sl, 0.0) ** 2).sum())
                 if merit_c < merit:  # less squared violation over all pairs
+                    slow = slow + 1 if merit_c > (1.0 - REPAIR_SLOW) * merit else 0
                     x, ev, merit = c, ev_c, merit_c
                     break
             else:
                 return None
             if float(ev.sl.min()) >= -p.feas_tol:
                 return x
+            if slow >= REPAIR_SLOW_STEPS:  # stalled: the next start, or the row fails
+                return None
         return None
 
     def _iterate(self, ref, pts, req, x, cost, used):
@@ -429,10 +444,13 @@ class SqpRefiner(RowRefiner):
         ev = _evaluate(x, pxy, req)
         rf = ref.reshape(-1)
         rlo, rhi = rf - p.max_shift, rf + p.max_shift
+        lin = None  # the linearisation at x, kept while a rejected step leaves x where it is
         for _ in range(s.max_iter):
             self.last_stats['iterations'] += 1
-            a, b, curv = _linearised(ev, req, s.segment_points, s.inflation, keep=True,
-                                     want_curv=s.curvature)
+            if lin is None:
+                lin = _linearised(ev, req, s.segment_points, s.inflation, keep=True,
+                                  want_curv=s.curvature)
+            a, b, curv = lin
             xf = x.reshape(-1)
             lo, hi = np.maximum(-trust, rlo - xf), np.minimum(trust, rhi - xf)
             f = 2.0 * (x - ref).reshape(-1)
@@ -456,7 +474,7 @@ class SqpRefiner(RowRefiner):
                 ev_c = _evaluate(c, pxy, req)
                 if float(ev_c.sl.min()) >= -p.feas_tol:
                     gain = cost - c_cost
-                    x, ev, cost, moved = c, ev_c, c_cost, True
+                    x, ev, cost, moved, lin = c, ev_c, c_cost, True, None
                     used = 'sqp' if used in ('start', 'warm_start') else used
                     break
             if not moved:

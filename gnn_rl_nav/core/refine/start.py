@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from gnn_rl_nav.core.refine.geometry import min_slack, slack
+from gnn_rl_nav.core.refine.geometry import min_slack, segment_distances, slack
 
 # Start candidates: Q_ref turned about the robot, its tail (after q_2) turned about q_2, by
 # these angles [rad], and Q_ref moved sideways by START_OFFSETS; each also pulled towards the
@@ -58,7 +58,8 @@ def verified(paths: np.ndarray, points: np.ndarray, req: np.ndarray,
 
 
 def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
-                   max_shift: float, cand: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+                   max_shift: float, cand: np.ndarray | None = None,
+                   ref_dist: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
     """
     Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
 
@@ -74,6 +75,8 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
     :param cand: the candidates inside the box, if the caller has them already (C, n, 2) [m].
+    :param ref_dist: Q_ref's segment distances from ``points`` (n, M), if the caller has them
+        already [m].
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
     """
     if cand is None:
@@ -85,9 +88,13 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
         reach = math.sqrt(float((cand * cand).sum(-1).max())) + req.max()
         near = np.linalg.norm(points, axis=-1) <= reach
         points, req = points[near], req[:, near]
+        if ref_dist is not None:
+            ref_dist = ref_dist[:, near]
     if points.shape[0] == 0:
         return cand[0], True
-    ref_clear = slack(q_ref[None], points, req)[0]  # (n, M)
+    if ref_dist is None:
+        ref_dist = segment_distances(q_ref, points)
+    ref_clear = ref_dist - req  # (n, M): slack(q_ref, points, req)
     block = ref_clear.argmin(1)  # (a point twice is only checked twice)
     block = block[ref_clear[:, block].min(0) < 0.0]
     for low in range(0, cand.shape[0], START_WINDOW):
