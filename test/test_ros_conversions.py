@@ -262,3 +262,12 @@ def test_twist_to_cdr__is_the_serialized_twist_msg(stamped):
         got = conv.twist_to_cdr(v, w, stamped, stamp, frame)
         assert len(got) == len(want)
         assert deserialize_message(got, kind) == deserialize_message(want, kind)
+
+
+def test_string_to_cdr__is_the_serialized_string_msg():
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    for text in ['', '{"state":"idle"}', 'ünïcødé → 1.5 m', 'x' * 1001]:
+        want, got = serialize_message(String(data=text)), conv.string_to_cdr(text)
+        assert got == want
+        assert deserialize_message(got, String).data == text

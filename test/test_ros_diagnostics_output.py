@@ -91,3 +91,29 @@ def test_health_output__a_stale_scan_turns_the_status_to_error_and_a_broken_view
     fake.fail, fake.scan_age = False, 0.05
     diag.wait_for(lambda m: level_of(m.status[0]) is Level.OK, timeout=10.0,
                   since=time.monotonic())
+
+
+def test_health_output__on_a_wait_loop_builds_markers_only_for_a_reader(session):
+    from gnn_rl_nav.ros.wait_loop import WaitLoop
+
+    fake = FakeNavigator()
+    asked = []
+
+    def view() -> NavigatorView:
+        asked.append(time.monotonic())
+        return fake.view()
+
+    node = _node(session, diagnostics_rate_hz=0.0, markers_rate_hz=10.0)
+    failures = []
+    loop = WaitLoop(node, 'health', failures.append)
+    output = HealthOutput(node, view, loop=loop)
+    loop.start()
+    try:
+        time.sleep(1.0)  # ten timer periods on the loop's thread, and nobody reads the markers
+        assert asked == [] and output.markers_pub.get_subscription_count() == 0
+        markers = session.record(MarkerArray, '/tb3_0/navigator/markers')
+        _, msg = markers.wait_for(lambda m: True, timeout=20.0)
+        assert 'tb3_0/footprint' in {x.ns for x in msg.markers} and asked
+    finally:
+        loop.close()
+    assert failures == []

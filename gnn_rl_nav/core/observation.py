@@ -24,6 +24,7 @@ uses them); the batched tensor builders below them import torch when called.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -122,9 +123,7 @@ def adapt_scan(
             & (r >= spec.range_min)
         )
     reading = np.where(valid, np.minimum(r, spec.range_max), spec.range_max)
-    bin_width = 2.0 * math.pi / spec.beams
-    angles = angle_min + angle_increment * np.arange(r.size)
-    idx = np.rint(np.mod(angles, 2.0 * math.pi) / bin_width).astype(np.int64) % spec.beams
+    idx = _policy_bins(r.size, float(angle_min), float(angle_increment), spec.beams)
     out = np.full(spec.beams, np.inf)
     np.minimum.at(out, idx, reading)
     covered = np.isfinite(out)
@@ -136,6 +135,16 @@ def adapt_scan(
         gap = np.minimum(gap, spec.beams - gap)
         out = out[have[np.argmin(gap, axis=1)]]
     return out.astype(np.float32)
+
+
+@functools.lru_cache(maxsize=16)
+def _policy_bins(size: int, angle_min: float, angle_increment: float, beams: int) -> np.ndarray:
+    """Return the policy bin (size,) of each raw beam (:func:`adapt_scan`), cached per sensor."""
+    bin_width = 2.0 * math.pi / beams
+    angles = angle_min + angle_increment * np.arange(size)
+    idx = np.rint(np.mod(angles, 2.0 * math.pi) / bin_width).astype(np.int64) % beams
+    idx.flags.writeable = False
+    return idx
 
 
 class ScanStack:

@@ -33,6 +33,7 @@ node has one code path.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 import hashlib
 from pathlib import Path
 import time
@@ -53,6 +54,10 @@ from gnn_rl_nav.core.settings import (
 
 INFERENCE = ('auto', 'onnx', 'torch')
 F32 = np.float32
+# The status codes as plain ints for the array operations of act (numpy looks up its protocol
+# attributes on an IntEnum's class at every comparison: ~2 us each here).
+_OK, _REFINE_FAILED_STOP, _AT_GOAL, _INVALID_INPUT = (
+    int(c) for c in (OK, REFINE_FAILED_STOP, AT_GOAL, INVALID_INPUT))
 
 
 # -- observation (core/geometry.py, core/observation.py) --------------------------------------
@@ -83,20 +88,21 @@ def select_neighbours(pose: np.ndarray, other_pos: np.ndarray, other_vel: np.nda
     """
     k = spec.max_neighbours
     b, m = other_pos.shape[:2]
+    nbr = np.zeros((b, k, 4), dtype=pose.dtype)
+    mask = np.zeros((b, k), dtype=bool)
+    take = min(k, m)
+    if take == 0:
+        return nbr, mask
     rel = world_to_robot(other_pos, pose)
     vel = rotate_vectors(other_vel, -pose[:, 2])
     with np.errstate(invalid='ignore', over='ignore'):
         dist = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)
         usable = other_mask & (dist <= spec.comm_radius) & np.isfinite(dist)
     dist = np.where(usable, dist, np.inf)
-    nbr = np.zeros((b, k, 4), dtype=pose.dtype)
-    mask = np.zeros((b, k), dtype=bool)
-    take = min(k, m)
-    if take == 0:
-        return nbr, mask
     order = np.argsort(dist, axis=1, kind='stable')[:, :take]
-    feats = np.take_along_axis(np.concatenate((rel, vel), -1), order[..., None], axis=1)
-    sel = np.take_along_axis(usable, order, axis=1)
+    rows = np.arange(b)[:, None]  # plain indexing: take_along_axis's checks cost more than it
+    feats = np.concatenate((rel, vel), -1)[rows, order]
+    sel = usable[rows, order]
     nbr[:, :take] = np.where(sel[..., None], feats, 0.0)
     mask[:, :take] = sel
     return nbr, mask
@@ -154,12 +160,21 @@ def build_observation(scan: np.ndarray, pose: np.ndarray, vel: np.ndarray,
     return Observation(scan, goal, vel, nbr, nbr_mask)
 
 
+@functools.lru_cache(maxsize=8)
+def _beam_cos_sin(spec: ObservationSpec, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Return the beam angles' cos and sin (beams,) in ``dtype``, computed once (read-only)."""
+    ang = spec.beam_angles().astype(dtype)
+    cos, sin = np.cos(ang), np.sin(ang)
+    cos.flags.writeable = sin.flags.writeable = False
+    return cos, sin
+
+
 def scan_points(scan: np.ndarray, spec: ObservationSpec) -> tuple[np.ndarray, np.ndarray]:
     """Robot-frame points (B, beams, 2) [m] and mask (B, beams) of the newest frame."""
     if scan.ndim == 3:
         scan = scan[:, -1]
-    ang = spec.beam_angles().astype(scan.dtype)
-    pts = np.stack((scan * np.cos(ang), scan * np.sin(ang)), axis=-1)
+    cos, sin = _beam_cos_sin(spec, scan.dtype)
+    pts = np.stack((scan * cos, scan * sin), axis=-1)
     mask = np.isfinite(scan) & (scan < spec.range_max - 1e-6)
     return pts, mask
 
@@ -311,11 +326,11 @@ class OnnxNavigator:
         t0 = time.perf_counter()
         s = self.settings
         b = len(obs.scan)
-        status = np.full(b, OK, dtype=np.int64)
+        status = np.full(b, _OK, dtype=np.int64)
         finite = obs.finite_rows()
         if not finite.all():
             obs = obs.zero_rows(~finite)
-            status[~finite] = INVALID_INPUT
+            status[~finite] = _INVALID_INPUT
         raw, path_rl, k_policy = network if network is not None else self.policy.act(
             obs.scan, obs.goal, obs.vel, obs.nbr, obs.nbr_mask)
         k_rep = k_rep_used(s, k_policy)
@@ -326,12 +341,12 @@ class OnnxNavigator:
                              s.apf_tangential)
             if s.method == 'gnn-rl-apf-lagrangian':
                 path, feasible = self.refine(path, points, mask, margin)
-                status[~feasible & (status == OK)] = REFINE_FAILED_STOP
+                status[~feasible & (status == _OK)] = _REFINE_FAILED_STOP
         cmd = follow(path, s.follower)
-        cmd[status == REFINE_FAILED_STOP, 0] = 0.0  # turn in place only
+        cmd[status == _REFINE_FAILED_STOP, 0] = 0.0  # turn in place only
         goal_distance = np.sqrt(np.square(obs.goal).sum(-1))
-        status[(goal_distance < s.goal_tolerance) & (status == OK)] = AT_GOAL
-        cmd[(status == AT_GOAL) | (status == INVALID_INPUT)] = 0.0
+        status[(goal_distance < s.goal_tolerance) & (status == _OK)] = _AT_GOAL
+        cmd[(status == _AT_GOAL) | (status == _INVALID_INPUT)] = 0.0
         return ArrayDecision(cmd=cmd, path=path, path_rl=path_rl, k_rep=k_rep, status=status,
                              raw_action=raw, goal_distance=goal_distance,
                              neighbours_used=obs.nbr_mask.sum(1),

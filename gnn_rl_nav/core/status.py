@@ -75,16 +75,24 @@ class _Message:
             raise ValueError(f'{cls.__name__}: not JSON ({exc})') from None
         return cls.from_dict(data)
 
+    @classmethod
+    def _plan(cls) -> tuple[tuple[str, bool], ...]:
+        """(field, omitted when None) in declaration order, computed once per class."""
+        plan = cls.__dict__.get('_PLAN')
+        if plan is None:
+            plan = tuple((f.name, cls._KINDS[f.name][2]) for f in fields(cls)
+                         if f.name != 'extra')
+            cls._PLAN = plan
+        return plan
+
     def to_dict(self) -> dict:
         """Return the message as JSON-able data (the known fields, then ``extra``)."""
         out = {}
-        for f in fields(self):
-            if f.name == 'extra':
+        for name, omitted in self._plan():
+            value = getattr(self, name)
+            if value is None and omitted:
                 continue
-            value = getattr(self, f.name)
-            if value is None and self._KINDS[f.name][2]:
-                continue
-            out[f.name] = value.to_dict() if isinstance(value, _Message) else (
+            out[name] = value.to_dict() if isinstance(value, _Message) else (
                 [v.to_dict() for v in value] if isinstance(value, list) and value
                 and isinstance(value[0], _Message) else value)
         out.update(self.extra)
@@ -144,6 +152,11 @@ class NavigatorStatus(_Message):
         'cmd': ((list,), True, True), 'k_rep': (_NUM, True, True),
         'core_ms': (_NUM, True, True), 'neighbours_used': ((int,), True, True),
         'goal_distance': (_NUM, True, True)}
+
+
+# The fields only a tick that ran the pipeline has (absent from the JSON otherwise).
+DECISION_FIELDS = tuple(name for name, (_, _, omitted) in NavigatorStatus._KINDS.items()
+                        if omitted)
 
 
 @dataclass

@@ -67,10 +67,15 @@ def scan_to_beams(msg: LaserScan, spec: ObservationSpec) -> np.ndarray:
 # -- poses and odometry ----------------------------------------------------------------------
 def yaw_from_quaternion(q: Quaternion) -> float:
     """Yaw [rad] of a quaternion (normalised first); ``ValueError`` if it is zero or NaN."""
-    norm = math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w)
+    return _yaw(q.x, q.y, q.z, q.w)
+
+
+def _yaw(qx: float, qy: float, qz: float, qw: float) -> float:
+    """:func:`yaw_from_quaternion` of the four numbers (no message built: the CDR readers)."""
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     if not (math.isfinite(norm) and norm > 1e-9):
-        raise ValueError(f'bad orientation quaternion ({q.x}, {q.y}, {q.z}, {q.w})')
-    x, y, z, w = q.x / norm, q.y / norm, q.z / norm, q.w / norm
+        raise ValueError(f'bad orientation quaternion ({qx}, {qy}, {qz}, {qw})')
+    x, y, z, w = qx / norm, qy / norm, qz / norm, qw / norm
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -290,6 +295,12 @@ def fleet_state_to_cdr(name: str, stamp: Time, pose: Pose2D, velocity: tuple[flo
     return _ENCAPSULATION + bytes(out)
 
 
+def string_to_cdr(text: str) -> bytes:
+    """Serialize a ``std_msgs/String`` without building the message (the navigator's status)."""
+    data = text.encode('utf-8')
+    return b''.join((_ENCAPSULATION, struct.pack('<I', len(data) + 1), data, b'\x00'))
+
+
 def path_from_msg(msg: Path) -> np.ndarray:
     """(len(poses), 2) world points [m] of a ``nav_msgs/Path``."""
     return np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses],
@@ -348,7 +359,7 @@ def fleet_state_from_cdr(data: bytes) -> FleetState:
         raise ValueError('fleet state without a robot name (child_frame_id is empty)')
     if not _finite(px, py, vx, vy, wz):
         raise ValueError(f'non-finite fleet state from {name!r}')
-    yaw = yaw_from_quaternion(Quaternion(x=qx, y=qy, z=qz, w=qw))
+    yaw = _yaw(qx, qy, qz, qw)
     return FleetState(name, sec + nanosec * 1e-9, (px, py, yaw), (vx, vy), wz)
 
 
@@ -365,5 +376,5 @@ def odom_from_cdr(data: bytes) -> tuple[Time, Pose2D, tuple[float, float]]:
     sec, nanosec, _, px, py, qx, qy, qz, qw, vx, _vy, wz = _odometry_from_cdr(data, 'odometry')
     if not _finite(px, py, vx, wz):
         raise ValueError(f'non-finite odometry: position ({px}, {py}), twist ({vx}, {wz})')
-    yaw = yaw_from_quaternion(Quaternion(x=qx, y=qy, z=qz, w=qw))
+    yaw = _yaw(qx, qy, qz, qw)
     return Time(sec=sec, nanosec=nanosec), (px, py, yaw), (vx, wz)

@@ -40,6 +40,7 @@ from gnn_rl_nav.ros.diagnostics import diagnostic_array, DIAGNOSTICS_TOPIC
 from gnn_rl_nav.ros.markers import MarkerBuilder, MARKERS_TOPIC, MarkerScene
 from gnn_rl_nav.ros.params import describe, ParamSpec
 from gnn_rl_nav.ros.pose_input import PoseInput
+from gnn_rl_nav.ros.wait_loop import NOT_EXECUTED, WaitLoop
 
 DIAGNOSTICS_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 MARKERS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -89,11 +90,16 @@ class HealthOutput:
     :param node: the navigator node.
     :param view: returns the navigator's current :class:`NavigatorView`.
     :param pose_input: the node's pose source, for the localization's part of the health.
+    :param loop: run the timers on this :class:`~gnn_rl_nav.ros.wait_loop.WaitLoop` (the
+        navigator's ``health`` thread) instead of the node's executor.
+
+    Nothing is built for an output nobody reads (no matched subscription): a ``MarkerArray``
+    cost ~2 ms of CPU here.
     """
 
     def __init__(self, node: Node, view: Callable[[], NavigatorView],
                  pose_input: PoseInput | None = None,
-                 now: Callable[[], float] = time.monotonic) -> None:
+                 now: Callable[[], float] = time.monotonic, loop: WaitLoop | None = None) -> None:
         self._node = node
         self._now = now
         self._view = view
@@ -102,6 +108,13 @@ class HealthOutput:
             if not node.has_parameter(spec.name):
                 node.declare_parameter(spec.name, spec.default, describe(spec, read_only=True))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        group = None if loop is None else NOT_EXECUTED
+
+        def timer(period: float, callback: Callable[[], None]) -> None:
+            made = node.create_timer(period, callback, clock=steady, callback_group=group)
+            if loop is not None:
+                loop.add_timer(made)
+
         # Built last in the node's __init__: its counters are zero now.
         self._window = HealthWindow(HealthCounters(stamp=self.now()))
         self._markers = MarkerBuilder()
@@ -110,14 +123,14 @@ class HealthOutput:
         if rate > 0:
             self.diagnostics_pub = node.create_publisher(
                 DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSTICS_QOS, event_callbacks=NO_EVENTS)
-            node.create_timer(1.0 / rate, self.publish_diagnostics, clock=steady)
+            timer(1.0 / rate, self.publish_diagnostics)
         rate = float(node.get_parameter('markers_rate_hz').value)
         if rate > 0:
             self.markers_lifetime_s = max(3.0 / rate, 1.0)  # [s] three periods
             self._markers = MarkerBuilder(lifetime_s=self.markers_lifetime_s)
             self.markers_pub = node.create_publisher(MarkerArray, MARKERS_TOPIC, MARKERS_QOS,
                                                      event_callbacks=NO_EVENTS)
-            node.create_timer(1.0 / rate, self.publish_markers, clock=steady)
+            timer(1.0 / rate, self.publish_markers)
 
     def now(self) -> float:
         """Return the node's time [s] (``now``), the clock of the view's ages and counters."""
@@ -156,7 +169,9 @@ class HealthOutput:
         self.diagnostics_pub.publish(msg)
 
     def publish_markers(self) -> None:
-        """Publish one ``MarkerArray`` (a timer's callback; never raises)."""
+        """Publish one ``MarkerArray`` (a timer's callback; never raises; none for nobody)."""
+        if self.markers_pub.get_subscription_count() == 0:
+            return
         try:
             v = self._view()
             scene = MarkerScene(

@@ -33,6 +33,10 @@ from gnn_rl_nav.ros.navigator_node import (
 )
 from gnn_rl_nav.ros.params import check_command_line
 
+# [s] the main thread checks this often for the shutdown transition or an ended thread of the
+# node (a signal wakes it at once); each wake costs the robot's core a little (issue 14).
+POLL_S = 0.25
+
 
 def _fatal(text: str) -> None:
     """One line on stderr, as rclpy's logger would print it, and nothing else."""
@@ -76,7 +80,7 @@ def main(args=None) -> int:
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, name='executor', daemon=True)
         spinner.start()
-        while not stop.wait(0.1) and rclpy.ok() and spinner.is_alive() and node.running \
+        while not stop.wait(POLL_S) and rclpy.ok() and spinner.is_alive() and node.running \
                 and not node.shutdown_requested.is_set():
             pass
         if node.shutdown_requested.is_set():

@@ -11,7 +11,8 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   volatile one for RViz's "2D Goal Pose": a transient-local reader does not match a volatile
   writer), ``/fleet/states`` (Odometry, see :mod:`gnn_rl_nav.ros.conversions`);
 * out: ``cmd_vel`` (TwistStamped, or Twist when ``cmd_vel_stamped`` is false), ``plan``
-  (Path in the world frame), ``navigator/status`` (String, JSON, every tick: ``state`` idle /
+  (Path in the world frame), ``navigator/status`` (String, JSON, every tick; plan and status
+  only while a reader is matched: nothing is built for nobody; ``state`` idle /
   navigating / reached / stopped / stuck, ``reason``, ``tick_ms`` and ``tick_ms_max`` [ms],
   ``overruns`` (ticks longer than the period), ``bad_messages`` per topic, ``fleet`` (robots
   used), ``phantoms``, ``fleet_refused``, ``holds``, ``stamp`` (header stamp of this tick's
@@ -22,9 +23,11 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
 Threads: the control tick (timer at ``control_rate_hz``, and at once on each scan with
 ``tick_on_scan``) and the sensors (scan, odometry) each run on a thread of their own that waits
 on its entities alone (:mod:`gnn_rl_nav.ros.wait_loop`: a long tick delays no sensor
-callback, and neither pays for the executor's wait set); goals, operator controls, parameters,
-lifecycle and the health timers on one single-threaded executor (``navigator_main``); the
-watchdog is a thread of its own (50 Hz, steady clock); so is the fleet states' reader, outside
+callback, and neither pays for the executor's wait set), and so do the health timers
+(``/diagnostics``, markers); goals, operator controls, parameters and lifecycle on one
+single-threaded executor (``navigator_main``); the watchdog is a thread of its own (steady
+clock; it wakes when a moving robot's reading expires, at least every 0.1 s, every 20 ms under
+sim time); so is the fleet states' reader, outside
 the executor (a flood cannot delay the sensors, nor hide a real neighbour behind its
 backlog). Callbacks convert, check with the ROS-free core and store; the tick builds the
 observation, calls the core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on
@@ -102,7 +105,7 @@ from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
 from gnn_rl_nav.core.runtime import build_observation
 from gnn_rl_nav.core.scan_memory import ScanMemory
 from gnn_rl_nav.core.settings import AT_GOAL, INVALID_INPUT, PolicyFileError, REFINE_FAILED_STOP
-from gnn_rl_nav.core.status import NavigatorStatus
+from gnn_rl_nav.core.status import DECISION_FIELDS, NavigatorStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fleet_reader import FleetReader
 from gnn_rl_nav.ros.health_output import HealthOutput, NavigatorView, OUTPUT_PARAMETER_NAMES
@@ -136,7 +139,11 @@ NODE_NAME = 'navigator'
 FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
 
-WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog checks freshness this often (steady clock)
+WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog's period under sim time or without a valid reading
+# [s] its longest wait: a moving robot's watchdog wakes when its oldest reading expires (the
+# gate's ages say when), and at least this often (a reading refused meanwhile); a standing
+# robot's too (the fleet-stop listen window); a command that starts the robot wakes it at once.
+WATCHDOG_MAX_WAIT_S = 0.1
 CLOCK_STALL_S = 3.0  # [s] of steady time without /clock moving: held (use_sim_time)
 # [s] after start the robot does not move until a latched /fleet/stop had time to arrive
 # (discovery of its writer); a stop message received meanwhile holds it at once. Once a writer
@@ -288,11 +295,15 @@ class NavigatorNode(LifecycleNode):
         # must run when a tick hangs or /clock stops; and 50 executor wakes a second would
         # cost more CPU than the control itself).
         self._watchdog_stop = threading.Event()
+        self._watchdog_wake = threading.Event()  # a command that starts the robot; closing
         self._watchdog = threading.Thread(target=self._watchdog_loop, name='watchdog',
                                           daemon=True)
-        # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py);
-        # before the node's parameter callback: declaring a parameter runs it.
-        self._health = HealthOutput(self, self._operator_view, self._pose_input, now=self._now)
+        # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py)
+        # and thread (a wake of the executor for them cost more than building them); before the
+        # node's parameter callback: declaring a parameter runs it.
+        self._health_loop = WaitLoop(self, 'health', self._on_loop_failure)
+        self._health = HealthOutput(self, self._operator_view, self._pose_input, now=self._now,
+                                    loop=self._health_loop)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._watchdog.start()
         self.get_logger().info(
@@ -306,6 +317,7 @@ class NavigatorNode(LifecycleNode):
             self.trigger_activate()
         self._sensors.start()
         self._ticker.start()
+        self._health_loop.start()
 
     def _now(self) -> float:
         """Return the node's time [s]: the steady clock, or the ROS (simulated) one (sim time)."""
@@ -565,8 +577,10 @@ class NavigatorNode(LifecycleNode):
 
     def destroy_node(self) -> None:
         self._watchdog_stop.set()
+        self._watchdog_wake.set()
         self._ticker.close()
         self._sensors.close()
+        self._health_loop.close()
         self._fleet.close()
         super().destroy_node()
 
@@ -582,8 +596,8 @@ class NavigatorNode(LifecycleNode):
 
     @property
     def running(self) -> bool:
-        """Whether the tick's and the sensors' threads run (one ends when a callback raises)."""
-        return self._ticker.alive and self._sensors.alive
+        """Whether the tick's, the sensors' and the health threads run (a callback raised)."""
+        return self._ticker.alive and self._sensors.alive and self._health_loop.alive
 
     def _on_loop_failure(self, exc: BaseException) -> None:
         """Stop for good after a tick or sensor callback raised; the program then exits."""
@@ -591,8 +605,32 @@ class NavigatorNode(LifecycleNode):
         self._gate.stop()
         self.get_logger().fatal(f'{threading.current_thread().name} failed, stopping: {exc!r}')
 
+    def _watchdog_wait(self) -> float:
+        """
+        Return how long the watchdog may sleep [s] (see WATCHDOG_MAX_WAIT_S).
+
+        Moving: until the older of the two readings reaches ``sensor_timeout_s`` (the instant
+        :meth:`CommandGate.stale` turns true), so the zero goes out then, not up to a period
+        later. 50 wakes a second cost ~0.4 ms of CPU per tick here (issue 14).
+        """
+        if self._sim_time:
+            return WATCHDOG_PERIOD_S  # the node's clock may jump: poll
+        if not self._gate.moving:
+            return WATCHDOG_MAX_WAIT_S
+        now = self._now()
+        ages = [self._gate.age('scan', now), self._gate.age('odom', now)]
+        if None in ages:
+            return WATCHDOG_PERIOD_S
+        left = self._gate.sensor_timeout_s - max(ages)
+        return min(max(left, 1e-3), WATCHDOG_MAX_WAIT_S)
+
     def _watchdog_loop(self) -> None:
-        while not self._watchdog_stop.wait(WATCHDOG_PERIOD_S):
+        wait = WATCHDOG_PERIOD_S
+        while not self._watchdog_stop.is_set():
+            self._watchdog_wake.wait(wait)
+            self._watchdog_wake.clear()
+            if self._watchdog_stop.is_set():
+                return
             try:
                 self._on_watchdog()
             except Exception as exc:  # noqa: BLE001 - the watchdog must outlive a bad call
@@ -600,6 +638,10 @@ class NavigatorNode(LifecycleNode):
                     return
                 self.get_logger().error(f'watchdog: {exc!r}',
                                         throttle_duration_sec=LOG_THROTTLE_S)
+            try:
+                wait = self._watchdog_wait()
+            except Exception:  # noqa: BLE001 - never longer than its old period then
+                wait = WATCHDOG_PERIOD_S
 
     def _on_watchdog(self) -> None:
         if self._sim_time:
@@ -793,8 +835,9 @@ class NavigatorNode(LifecycleNode):
             if self._goal != goal:
                 v = w = 0.0
             v, w = self._gate.send(v, w, self._now(), stamp)
-        self._plan_pub.publish(conv.path_to_cdr(
-            decision.path[0], pose, s.world_frame, stamp))
+        if self._plan_pub.get_subscription_count():  # nobody reads it: nothing to build
+            self._plan_pub.publish(conv.path_to_cdr(
+                decision.path[0], pose, s.world_frame, stamp))
         extra = {**extra, 'cmd': [_num(v), _num(w)],
                  'k_rep': _num(float(decision.k_rep[0]), 6),
                  'core_ms': _num(decision.compute_ms),
@@ -828,25 +871,32 @@ class NavigatorNode(LifecycleNode):
             stamp = self.get_clock().now().to_msg()
         self._cmd_pub.publish(conv.twist_to_cdr(
             v, w, self._settings.cmd_vel_stamped, stamp, BASE_FRAME))
+        if (v != 0.0 or w != 0.0) and not self._gate.moving:
+            self._watchdog_wake.set()  # it slept as for a standing robot (_watchdog_wait)
 
     def _publish_status(self, state: str, reason: str, pose, neighbours: list, stamp,
                         extra: dict) -> None:
+        if not self._status_pub.get_subscription_count():
+            return  # nobody reads it (volatile: a later reader gets the next one)
         goal = self._goal or self._reached
-        refused = self._fleet.refused()
         pipe = self._pipe
-        status = {
-            'robot': self._settings.robot_name, 'state': state, 'reason': reason,
-            'policy': '' if pipe is None else str(pipe.policy_file),
-            'goal': None if goal is None else [_num(goal[0]), _num(goal[1])],
-            'pose': None if pose is None else [_num(p) for p in pose],
-            'fleet': sorted(n.name for n in neighbours),
-            'stamp': _num(conv.stamp_to_sec(stamp), 9), 'scan_stamp': _num(self._scan_stamp, 9),
-            'tick_ms': _num(self._tick_ms), 'tick_ms_max': _num(self._tick_ms_max),
-            'ticks': self._ticks, 'overruns': self._overruns, 'bad_messages': dict(self._bad),
-            'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
-            'fleet_refused': refused, 'lifecycle': self._lifecycle, 'paused': self._paused,
-            'fleet_stop': self._fleet_stopped, **extra}
-        self._status_pub.publish(String(data=NavigatorStatus.from_dict(status).to_json()))
+        # Built as the dataclass (the schema), not as a dict for from_dict to check: the fields
+        # are this method's own, and checking them cost the tick ~0.1 ms here.
+        status = NavigatorStatus(
+            robot=self._settings.robot_name, state=state, reason=reason,
+            policy='' if pipe is None else str(pipe.policy_file),
+            goal=None if goal is None else [_num(goal[0]), _num(goal[1])],
+            pose=None if pose is None else [_num(p) for p in pose],
+            fleet=sorted(n.name for n in neighbours),
+            stamp=_num(conv.stamp_to_sec(stamp), 9), scan_stamp=_num(self._scan_stamp, 9),
+            tick_ms=_num(self._tick_ms), tick_ms_max=_num(self._tick_ms_max),
+            ticks=self._ticks, overruns=self._overruns, bad_messages=dict(self._bad),
+            **{k: extra[k] for k in DECISION_FIELDS if k in extra},
+            extra={'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
+                   'fleet_refused': self._fleet.refused(), 'lifecycle': self._lifecycle,
+                   'paused': self._paused, 'fleet_stop': self._fleet_stopped,
+                   **{k: v for k, v in extra.items() if k not in DECISION_FIELDS}})
+        self._status_pub.publish(conv.string_to_cdr(status.to_json()))
 
     def _operator_view(self) -> NavigatorView:
         """Return what /diagnostics and navigator/markers show (HealthOutput's timers ask)."""

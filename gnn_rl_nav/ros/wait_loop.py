@@ -131,16 +131,17 @@ class WaitLoop:
                 wait_set.wait(wait_ns)
                 if self._stop.is_set() or not self._context.ok():
                     return
-                ready = set(wait_set.get_ready_entities('timer'))
+                # Only the kinds this loop has (each query builds a list in Python).
+                ready = set(wait_set.get_ready_entities('timer')) if timers else ()
                 for timer in timers:
                     if timer.handle.pointer in ready and timer.handle.is_timer_ready():
                         timer.handle.call_timer()
                         timer.callback()
-                ready = set(wait_set.get_ready_entities('guard_condition'))
+                ready = set(wait_set.get_ready_entities('guard_condition')) if guards else ()
                 for guard in guards:
                     if guard.handle.pointer in ready:
                         guard.callback()
-                ready = set(wait_set.get_ready_entities('subscription'))
+                ready = set(wait_set.get_ready_entities('subscription')) if subs else ()
                 for sub in subs:
                     if sub.handle.pointer in ready:
                         while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) \
