@@ -61,6 +61,20 @@ def _earlier_stages(shipped: Path | None) -> dict | None:
     return {'commands': commands, 'stages': stages, 'steps': total[0], 'hours': total[1]}
 
 
+def _teacher_lines(settings: dict) -> list[str]:
+    """Return the card's line on the teacher settings of the last stage that are not default."""
+    from dataclasses import asdict
+
+    from gnn_rl_nav.train.expert import ExpertSettings
+
+    default = asdict(ExpertSettings())
+    changed = {k: v for k, v in (settings.get('expert') or {}).items() if default.get(k) != v}
+    if not changed:
+        return []
+    return ['- Teacher of the last stage (`ExpertSettings`), changed from the defaults: '
+            + ', '.join(f'{k} {v} (default {default[k]})' for k, v in changed.items()) + '.']
+
+
 def write_card(run: Path, name: str, evals: list[Path], dest: Path,
                notes: list[str] | None = None) -> Path:
     """Write ``<dest>/<name>.md`` for the policy of ``run``; returns its path."""
@@ -140,6 +154,7 @@ def write_card(run: Path, name: str, evals: list[Path], dest: Path,
            if settings.get('expert_geodesic') else 'it sees only the policy observation; ')
         + f'the expert acts with a probability decayed from {settings["bc_beta_start"]} to '
         f'{settings["bc_beta_final"]}, every visited state is labelled by it).',
+        *_teacher_lines(settings),
         '- Then PPO on the reward of Eq. 5-8 with the terms: '
         f'r_c = {reward["collision"]} on collision and {reward["path_collision"]} for a path '
         f'within R_s of a scan point (Eq. 6); r_g x {reward["goal_weight"]} (Eq. 7); '
