@@ -8,7 +8,7 @@ rosbag2_bagfile_information:
       :\"tb3_2\",\"start\":[2.0,4.0,0.0],\"goal\":[6.0,4.0]},{\"name\":\"tb3_3\",\"\
       start\":[4.0,2.0,1.570797],\"goal\":[4.0,6.0]}],\"circles\":[],\"boxes\":[]},\"\
       world_file\":\"/work/main/config/worlds/circle4_small.yaml\",\"method\":\"gnn-rl-apf-lagrangian\"\
-      ,\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\":\"e242d3dc6428a765508c31ad043cf80813f30d67bb95bcd2d2b466dc427d3040\"\
+      ,\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\":\"ff46796e5cb533db51d75e4a0ecef66c60db93a10b7513b2e0146fe25f7c6c3b\"\
       ,\"navigator_params\":{\"method\":\"gnn-rl-apf-lagrangian\"},\"robots\":[{\"\
       name\":\"tb3_0\",\"initial_pose\":[6.0,4.0,-3.141593],\"goal\":[2.0,4.0]},{\"\
       name\":\"tb3_1\",\"initial_pose\":[4.0,6.0,-1.570796],\"goal\":[4.0,2.0]},{\"\
@@ -24,25 +24,25 @@ rosbag2_bagfile_information:
       -p 'initial_pose:=[2.0,4.0,0.0]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
       ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_3 --params-file /work/main/config/navigator.yaml
       -p 'initial_pose:=[4.0,2.0,1.570797]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1797332255.513}"
+      ],\"recorded_unix_s\":1797343443.378}"
   duration:
-    nanoseconds: 33213475052
+    nanoseconds: 34328194858
   files:
   - duration:
-      nanoseconds: 33213475052
-    message_count: 8662
+      nanoseconds: 34328194858
+    message_count: 8861
     path: circle4_small.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797332255830548123
-  message_count: 8662
+      nanoseconds_since_epoch: 1797343443652468547
+  message_count: 8861
   relative_file_paths:
   - circle4_small.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797332255830548123
+    nanoseconds_since_epoch: 1797343443652468547
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 166
+  - message_count: 172
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 665
+  - message_count: 687
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 282
+  - message_count: 332
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 282
+  - message_count: 332
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -157,7 +157,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 351
+  - message_count: 345
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -180,7 +180,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 166
+  - message_count: 172
     topic_metadata:
       name: /tb3_1/scan
       offered_qos_profiles:
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 664
+  - message_count: 686
     topic_metadata:
       name: /tb3_1/odom
       offered_qos_profiles:
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 247
+  - message_count: 330
     topic_metadata:
       name: /tb3_1/cmd_vel
       offered_qos_profiles:
@@ -272,7 +272,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 247
+  - message_count: 330
     topic_metadata:
       name: /tb3_1/plan
       offered_qos_profiles:
@@ -295,7 +295,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 350
+  - message_count: 348
     topic_metadata:
       name: /tb3_1/navigator/status
       offered_qos_profiles:
@@ -318,7 +318,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 166
+  - message_count: 172
     topic_metadata:
       name: /tb3_2/scan
       offered_qos_profiles:
@@ -341,7 +341,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 663
+  - message_count: 686
     topic_metadata:
       name: /tb3_2/odom
       offered_qos_profiles:
@@ -364,7 +364,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 259
+  - message_count: 204
     topic_metadata:
       name: /tb3_2/cmd_vel
       offered_qos_profiles:
@@ -410,7 +410,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 259
+  - message_count: 204
     topic_metadata:
       name: /tb3_2/plan
       offered_qos_profiles:
@@ -433,7 +433,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 348
+  - message_count: 356
     topic_metadata:
       name: /tb3_2/navigator/status
       offered_qos_profiles:
@@ -456,7 +456,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 165
+  - message_count: 171
     topic_metadata:
       name: /tb3_3/scan
       offered_qos_profiles:
@@ -479,7 +479,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 661
+  - message_count: 684
     topic_metadata:
       name: /tb3_3/odom
       offered_qos_profiles:
@@ -502,7 +502,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 329
+  - message_count: 275
     topic_metadata:
       name: /tb3_3/cmd_vel
       offered_qos_profiles:
@@ -548,7 +548,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 329
+  - message_count: 275
     topic_metadata:
       name: /tb3_3/plan
       offered_qos_profiles:
@@ -571,7 +571,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 341
+  - message_count: 351
     topic_metadata:
       name: /tb3_3/navigator/status
       offered_qos_profiles:
@@ -594,7 +594,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 1384
+  - message_count: 1398
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -662,7 +662,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 334
+  - message_count: 347
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

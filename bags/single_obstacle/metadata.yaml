@@ -6,32 +6,32 @@ rosbag2_bagfile_information:
       :[{\"name\":\"tb3_0\",\"start\":[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"circles\"\
       :[[4.0,4.0,0.3]],\"boxes\":[]},\"world_file\":\"/work/main/config/worlds/single.yaml\"\
       ,\"method\":\"gnn-rl-apf-lagrangian\",\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\"\
-      :\"e242d3dc6428a765508c31ad043cf80813f30d67bb95bcd2d2b466dc427d3040\",\"navigator_params\"\
+      :\"ff46796e5cb533db51d75e4a0ecef66c60db93a10b7513b2e0146fe25f7c6c3b\",\"navigator_params\"\
       :{\"method\":\"gnn-rl-apf-lagrangian\"},\"robots\":[{\"name\":\"tb3_0\",\"initial_pose\"\
       :[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"commands\":[\"/work/main/.venv/bin/fake_robot
       --ros-args -r __node:=fake_world -p mode:=sim -p world:=/work/main/config/worlds/single.yaml
       -p send_goals:=false\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1797332302.961}"
+      ],\"recorded_unix_s\":1797343486.686}"
   duration:
-    nanoseconds: 20523826645
+    nanoseconds: 22148747353
   files:
   - duration:
-      nanoseconds: 20523826645
-    message_count: 1551
+      nanoseconds: 22148747353
+    message_count: 1625
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797332303284581818
-  message_count: 1551
+      nanoseconds_since_epoch: 1797343486932930816
+  message_count: 1625
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797332303284581818
+    nanoseconds_since_epoch: 1797343486932930816
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 103
+  - message_count: 111
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -54,7 +54,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 411
+  - message_count: 444
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -77,7 +77,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 201
+  - message_count: 204
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -123,7 +123,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 201
+  - message_count: 203
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -146,7 +146,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 213
+  - message_count: 224
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -169,7 +169,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 213
+  - message_count: 215
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -192,7 +192,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 208
+  - message_count: 223
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:
