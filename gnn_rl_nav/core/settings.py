@@ -80,6 +80,9 @@ class NavigatorSettings:
     goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
     apf_tangential: float = 0.0  # [-] clockwise term of the APF (core/apf.py; not in the paper)
+    # a stalled robot with a remembered wall across its way detours round it (core/detour.py;
+    # not in the paper)
+    detour: bool = True
     follower: FollowerSettings = field(default_factory=FollowerSettings)
 
     def __post_init__(self) -> None:
@@ -99,6 +102,8 @@ class NavigatorSettings:
         for name, ok, need in checks:
             if not ok:
                 raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')
+        if not isinstance(self.detour, bool):
+            raise ValueError(f'detour must be true or false, got {self.detour!r}')
 
     def with_changes(self, **changes) -> 'NavigatorSettings':
         """Return a validated copy with some fields changed (ValueError leaves self as is)."""

@@ -40,6 +40,7 @@ JSON), :mod:`gnn_rl_nav.eval.trace` holds an episode's :class:`EpisodeTrace` for
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import importlib.util
 import math
@@ -80,9 +81,48 @@ class NavigatorController:
         self.name = navigator.settings.method
         self.refine_failed = 0  # decisions with a failed refinement (robot stopped)
         self.decisions = 0
+        self.detours = None  # the robots' detour state (core/detour.py), one row per robot
+        self.detours_started = 0
 
     def reset(self, env) -> None:
-        """Nothing to prepare: the pipeline is memoryless (the env keeps the frame stacks)."""
+        """Start fresh detour state for new worlds (the pipeline itself is memoryless)."""
+        if self.detours is not None:
+            self.detours_started += self.detours.detours
+        self.detours = None
+        s = self.navigator.settings
+        if s.detour:
+            from gnn_rl_nav.core.detour import Detours, DetourSettings
+
+            self.detours = Detours(env.rows, DetourSettings(robot_radius=s.robot_radius),
+                                   self.navigator.policy.config.obs)
+
+    def detour(self, env, obs, idx: torch.Tensor):
+        """Replace the goal of the detouring robots by their carrot (robot frame)."""
+        from gnn_rl_nav.core.runtime import world_to_robot
+
+        w = env.world
+        b, n = w.batch, w.num_robots
+        rows = idx.numpy()
+        pose = env.belief_pose().reshape(b * n, 3)[idx].double().numpy()
+        goal = w.goal.reshape(b * n, 2)[idx].double().numpy()
+        now = env.time_s()[:, None].expand(b, n).reshape(-1)[idx].double().numpy()
+        pos, _, valid = env.neighbour_view()
+        others = pos.reshape(b * n, n, 2)[idx].double().numpy()
+        mask = valid.reshape(b * n, n)[idx].numpy()
+        scan = obs.scan[:, -1].double().numpy()
+        vel = w.vel.reshape(b * n, 2)[idx].double().numpy()
+        age = None
+        if not env.ideal:  # the newest frame's scan was taken this long ago [s]
+            age = (env.time_s()[:, None] - env.stack_time[..., -1]).reshape(-1)[idx]
+            age = age.double().numpy()
+        target, active = self.detours.goals(rows, now, pose, scan, goal, others, mask, vel, age)
+        if not active.any():
+            return obs
+        rel = world_to_robot(target[:, None], pose)[:, 0]
+        goal_rel = obs.goal.clone()
+        sel = torch.from_numpy(active)
+        goal_rel[sel] = torch.from_numpy(rel[active]).to(goal_rel.dtype)
+        return dataclasses.replace(obs, goal=goal_rel)
 
     def act(self, env) -> tuple[torch.Tensor, float, int]:
         """
@@ -98,6 +138,8 @@ class NavigatorController:
         if idx.numel() == 0:
             return cmd, 0.0, 0
         t0 = time.perf_counter()
+        if self.detours is not None:
+            obs = self.detour(env, obs, idx)
         decision = self.navigator.act(obs)
         elapsed = (time.perf_counter() - t0) * 1e3
         cmd[idx] = decision.cmd.to(cmd.dtype)
@@ -417,6 +459,9 @@ def run_eval(
         'wall_s': wall,
     }
     if isinstance(controller, NavigatorController):
+        result['detour'] = controller.navigator.settings.detour
+        result['detours_started'] = controller.detours_started + (
+            controller.detours.detours if controller.detours is not None else 0)
         result['refine_failed_share'] = (controller.refine_failed / controller.decisions
                                          if lagrangian and controller.decisions else None)
     if record_trajectories:
@@ -481,6 +526,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--plot', default=None, help='draw episode --plot-episode here (PNG)')
     p.add_argument('--plot-episode', type=int, default=0)
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--no-detour', action='store_true',
+                   help='pipeline variants without the detour (core/detour.py)')
     add_realism_arguments(p)
     return p
 
@@ -525,7 +572,8 @@ def main(argv: list[str] | None = None) -> int:
     result = run_eval(args.scenario, robots, args.method, args.episodes, args.seed,
                       policy=args.policy, batch=args.batch, refine_solver=args.refine_solver,
                       progress=not args.no_progress, record_trajectories=args.plot is not None,
-                      threads=args.threads or None, realism=realism)
+                      threads=args.threads or None, realism=realism,
+                      navigator_overrides={'detour': False} if args.no_detour else None)
     print(f'scenario={args.scenario} robots={robots} episodes={args.episodes} '
           f'realism={result["realism"]["profile"]} distinct_episodes='
           f'{result["distinct_episodes"]} '

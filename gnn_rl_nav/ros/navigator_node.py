@@ -816,8 +816,15 @@ class NavigatorNode(LifecycleNode):
         """Observation -> core -> cmd_vel and plan; returns (state, reason, status extras)."""
         s = pipe.settings
         m = len(neighbours)
+        detouring = False
+        goal_used = goal
+        if pipe.detours is not None:  # a stalled robot with a wall across its way: the carrot
+            now = self._now()
+            goal_used, detouring = pipe.detours.goal_of(
+                now, pose, scans[-1], goal, [n.pose[:2] for n in neighbours], vel,
+                self._gate.age('scan', now) or 0.0)
         obs = build_observation(
-            scans[None], [pose], [vel], [goal], [[n.pose[:2] for n in neighbours]],
+            scans[None], [pose], [vel], [goal_used], [[n.pose[:2] for n in neighbours]],
             [[n.velocity for n in neighbours]], [[True] * m], pipe.spec)
         decision = pipe.navigator.decide(obs)
         v, w = (float(x) for x in decision.cmd[0])
@@ -842,7 +849,8 @@ class NavigatorNode(LifecycleNode):
                  'k_rep': _num(float(decision.k_rep[0]), 6),
                  'core_ms': _num(decision.compute_ms),
                  'neighbours_used': int(decision.neighbours_used[0]),
-                 'goal_distance': _num(float(decision.goal_distance[0]))}
+                 'goal_distance': _num(float(decision.goal_distance[0])),
+                 'detour': detouring}
         if goal_yaw is not None:
             extra['goal_yaw'] = _num(goal_yaw)
         if turn is not None:
@@ -857,6 +865,8 @@ class NavigatorNode(LifecycleNode):
             return 'stopped', 'refinement cannot keep d_safe: turning in place', extra
         if code == INVALID_INPUT:
             return 'stopped', 'non-finite observation', extra
+        if detouring:
+            return 'navigating', 'detouring round a remembered wall', extra
         return 'navigating', 'following the refined path', extra
 
     # -- publishing -------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from gnn_rl_nav.core.detour import Detours, DetourSettings
 from gnn_rl_nav.core.observation import ObservationSpec
 from gnn_rl_nav.core.runtime import load_navigator, OnnxNavigator, TorchNavigator, warm_up
 from gnn_rl_nav.core.settings import default_policy_file, PolicyFileError
@@ -43,6 +44,7 @@ class Pipeline:
     policy_file: Path
     spec: ObservationSpec  # the policy's scan spec with the node's K and comm radius
     navigator: OnnxNavigator | TorchNavigator  # numpy in, numpy out (core.runtime)
+    detours: Detours | None  # the robot's detour state (core.detour); None when off
 
 
 def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> Pipeline:
@@ -66,4 +68,7 @@ def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> P
     spec = replace(navigator.policy.config.obs, comm_radius=settings.comm_radius,
                    max_neighbours=settings.max_neighbours)
     warm_up(navigator, spec)  # kernels and solver now, not in the first tick; settings checked
-    return Pipeline(settings, used, spec, navigator)
+    nav = settings.navigator
+    detours = Detours(1, DetourSettings(robot_radius=nav.robot_radius), spec) \
+        if nav.detour else None
+    return Pipeline(settings, used, spec, navigator, detours)

@@ -1,0 +1,125 @@
+"""The detour (core/detour.py): stall, remembered wall, plan round it, carrot, leave."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from gnn_rl_nav.core.detour import _astar, Detours, DetourSettings, WallMemory
+from gnn_rl_nav.core.observation import ObservationSpec
+
+SPEC = ObservationSpec()
+
+
+def wall_scan(pose, x_wall: float, y_lo: float, y_hi: float) -> np.ndarray:
+    """Ranges [m] of a robot at ``pose`` to the vertical wall x = x_wall, y in [y_lo, y_hi]."""
+    ranges = np.full(SPEC.beams, SPEC.range_max)
+    for k, a in enumerate(SPEC.beam_angles()):
+        th = pose[2] + a
+        c = math.cos(th)
+        if abs(c) < 1e-9:
+            continue
+        t = (x_wall - pose[0]) / c
+        y = pose[1] + t * math.sin(th)
+        if 0 < t < SPEC.range_max and y_lo <= y <= y_hi and t >= SPEC.range_min:
+            ranges[k] = t
+    return ranges
+
+
+def step(det: Detours, now: float, pose, scan, goal, others=()):
+    return det.goal_of(now, pose, scan, goal, others)
+
+
+def test_a_robot_stalled_at_a_wall_detours_toward_its_open_end():
+    det = Detours(1, DetourSettings(stall_s=2.0), SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
+    scan = wall_scan(pose, 0.6, -4.0, 1.2)  # the wall's open end is at y = 1.2 (to the left)
+    for t in np.arange(0.0, 2.0, 0.1):  # not stalled yet: the goal itself
+        target, active = step(det, float(t), pose, scan, goal)
+        assert not active and target == goal
+    target, active = step(det, 2.2, pose, scan, goal)
+    assert active and det.detours == 1
+    direction = math.atan2(target[1], target[0])
+    assert 0.3 < direction < math.pi / 2  # round the top end, not into the wall (0) or down
+    # the goal given is at the plan's length: longer than the straight 3 m
+    assert math.hypot(*target) > 3.0 + 0.5
+
+
+def test_a_stall_in_a_crowd_without_a_wall_changes_nothing():
+    det = Detours(1, DetourSettings(stall_s=1.0), SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
+    others = [(0.5, 0.0), (0.4, 0.4), (0.4, -0.4)]
+    scan = np.full(SPEC.beams, SPEC.range_max)
+    for k, a in enumerate(SPEC.beam_angles()):  # the neighbours' bodies in the scan
+        for ox, oy in others:
+            if abs(math.remainder(a - math.atan2(oy, ox), 2 * math.pi)) < 0.2:
+                scan[k] = min(scan[k], math.hypot(ox, oy) - 0.1)
+    for t in np.arange(0.0, 5.0, 0.1):
+        target, active = step(det, float(t), pose, scan, goal, others)
+        assert not active and target == goal
+    assert det.detours == 0
+    assert not (det.memory[0].hit > -np.inf).any()  # their bodies were not remembered
+
+
+def test_the_detour_ends_when_the_way_to_the_goal_is_clear():
+    det = Detours(1, DetourSettings(stall_s=1.0, memory_s=0.5), SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
+    scan = wall_scan(pose, 0.6, -4.0, 1.2)
+    for t in np.arange(0.0, 1.3, 0.1):
+        _, active = step(det, float(t), pose, scan, goal)
+    assert active
+    empty = np.full(SPEC.beams, SPEC.range_max)  # the wall out of sight: forgotten after 0.5 s
+    _, active = step(det, 1.4, pose, empty, goal)
+    assert active
+    target, active = step(det, 2.0, pose, empty, goal)
+    assert not active and target == goal
+
+
+def test_a_new_goal_or_a_clock_going_back_forgets_the_state():
+    det = Detours(1, DetourSettings(stall_s=1.0), SPEC)
+    pose = (0.0, 0.0, 0.0)
+    scan = wall_scan(pose, 0.6, -4.0, 1.2)
+    for t in np.arange(0.0, 1.3, 0.1):
+        _, active = step(det, float(t), pose, scan, (3.0, 0.0))
+    assert active
+    target, active = step(det, 1.4, pose, scan, (3.0, 0.5))
+    assert not active and target == (3.0, 0.5) and not det.memory.get(0)
+    for t in np.arange(1.5, 2.8, 0.1):
+        _, active = step(det, float(t), pose, scan, (3.0, 0.5))
+    assert active
+    _, active = step(det, 0.0, pose, scan, (3.0, 0.5))  # a new episode on the same goal
+    assert not active
+
+
+def test_a_goal_walled_in_as_far_as_the_robot_knows_gives_no_detour():
+    s = DetourSettings(stall_s=1.0)
+    det = Detours(1, s, SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (1.2, 0.0)
+    mem = det.memory[0] = WallMemory(s, np.zeros(2), np.array(goal))
+    ring = np.linspace(0, 2 * math.pi, 400)
+    mem.add(0.0, np.stack((1.2 + 0.6 * np.cos(ring), 0.6 * np.sin(ring)), -1), np.zeros((0, 2)))
+    scan = np.full(SPEC.beams, SPEC.range_max)
+    det.goal[0] = goal
+    det.t_ref[0] = det.last_t[0] = 0.0
+    target, active = step(det, 1.5, pose, scan, goal)
+    assert not active and target == goal
+
+
+def test_astar_finds_the_gap_and_keeps_off_blocked_cells():
+    free = np.ones((20, 20), dtype=bool)
+    free[10, :] = False
+    free[10, 17] = True  # one gap
+    path = _astar(free, 2, 2, 18, 2, 10_000)
+    assert path is not None and (10, 17) in path
+    assert all(free[r, c] for r, c in path)
+    free[10, 17] = False
+    assert _astar(free, 2, 2, 18, 2, 10_000) is None
+
+
+@pytest.mark.parametrize('name,value', [('stall_s', 0.0), ('cell', -1.0), ('clearance', -0.1),
+                                        ('memory_s', math.nan), ('max_cells', 4)])
+def test_bad_detour_settings_are_refused_with_the_name(name, value):
+    with pytest.raises(ValueError, match=name):
+        DetourSettings(**{name: value})
