@@ -178,6 +178,20 @@ def test_progress_monitor__says_stuck_after_the_timeout_without_progress():
     assert mon.update(2.2, 10.0) == ''
 
 
+def test_progress_monitor__a_detour_plan_longer_than_the_straight_way_is_progress_from_its_start():
+    mon = ProgressMonitor(stuck_timeout_s=5.0, progress_m=0.1)
+    mon.reset(0.0)
+    assert mon.update(1.0, 0.0) == ''
+    mon.rebase(6.0)  # a detour starts: its plan is 6 m long
+    for t in range(1, 30):  # driving along the plan is progress, however long it takes
+        assert mon.update(6.0 - 0.2 * t, float(t)) == ''
+    mon.rebase(0.5)  # the detour ended; the clock still runs: rebasing alone is no progress
+    for t in range(30, 36):
+        mon.rebase(1.0 if t % 2 else 0.5)
+        last = mon.update(1.0 if t % 2 else 0.5, float(t))
+    assert 'no progress' in last
+
+
 def test_odometry_check__a_jump_stops_until_odometry_is_back_near_the_trusted_pose():
     odo = OdometryCheck(OdometryLimits(BURGER.max_lin_vel, BURGER.max_ang_vel))
     assert odo.update((0.0, 0.0, 0.0), 0.0) == ''

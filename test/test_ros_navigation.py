@@ -72,6 +72,23 @@ def test_navigator__goes_around_a_wall_between_it_and_its_goal(ros, shipped_poli
     assert math.dist(robot.pose[:2], goal) <= GOAL_TOLERANCE + 0.05
 
 
+def test_navigator__detours_along_a_dividing_wall_to_a_door_out_of_lidar_reach(
+        ros, shipped_policy):
+    # A 10 m room split at x = 0 by a wall with one 1 m door at y in [2.2, 3.2]: from where the
+    # robot meets the wall, the door is over 3.5 m away (out of the LDS-01's reach), so the
+    # straight-to-goal policy alone dithers at the wall (the arena's doorway failure).
+    walls = [((0.0, -5.0), (0.0, 2.2)), ((0.0, 3.2), (0.0, 5.0))]
+    world = World.room(half=5.0, extra=walls)
+    start, goal = (-1.2, -1.5, 0.0), (1.2, -1.5)
+    [(robot, status)] = drive(ros, world, {'/tb3_0': (start, goal)}, 180.0,
+                              shipped_policy).values()
+    assert not robot.trace.collided
+    assert robot.trace.min_wall_clearance > ROBOT_RADIUS
+    assert math.dist(robot.pose[:2], goal) <= GOAL_TOLERANCE + 0.05
+    assert max(p[1] for p in robot.trace.poses) > 2.2, 'it went through the door'
+    assert any(m.get('detour') for m in status.messages()), 'the status said it was detouring'
+
+
 def test_navigators__two_processes_pass_each_other_head_on_without_collision(
         ros, shipped_policy):
     robots = {'/tb3_0': ((-1.5, 0.0, 0.0), (1.5, 0.0)),

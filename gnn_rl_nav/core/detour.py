@@ -187,9 +187,14 @@ class WallMemory:
         return pts
 
 
-def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions: int
-           ) -> list[tuple[int, int]] | None:
-    """8-connected A* on a bool grid (no corner cutting); cell path or None."""
+def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions: int,
+           weight: float = 1.0) -> list[tuple[int, int]] | None:
+    """
+    8-connected A* on a bool grid (no corner cutting); cell path or None.
+
+    ``weight`` > 1 inflates the octile heuristic (weighted A*: a path at most ``weight`` times
+    the shortest, through far fewer cells).
+    """
     n = free.shape[1]
     ok = free.ravel().tolist()
     start, goal = sr * n + sc, gr * n + gc
@@ -232,7 +237,7 @@ def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions:
                 parent[nxt] = cur
                 ddr, ddc = abs(r - gr), abs(c - gc)
                 h = ddr + ddc + (SQRT2 - 2.0) * min(ddr, ddc)
-                heapq.heappush(heap, (ng + h, ng, nxt))
+                heapq.heappush(heap, (ng + weight * h, ng, nxt))
     return None
 
 

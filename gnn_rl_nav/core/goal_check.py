@@ -54,6 +54,16 @@ class ProgressMonitor:
         """Restart the clock: the robot was held (sensor stop, ...), not stuck."""
         self._since = now
 
+    def rebase(self, distance: float) -> None:
+        """
+        Measure progress from ``distance`` [m] on, keeping the clock.
+
+        For a goal distance that changed its meaning: a detour (core/detour.py) gives the plan's
+        length, longer than the straight one. The clock runs on, so a robot that only switches
+        between the two without moving is still found stuck.
+        """
+        self._best = distance
+
     def update(self, distance: float, now: float) -> str:
         """Take this tick's goal distance [m]; return '' or why the robot is stuck."""
         if distance < self._best - self.progress_m:

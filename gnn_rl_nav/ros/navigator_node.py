@@ -234,6 +234,7 @@ class NavigatorNode(LifecycleNode):
         self._paused = False
         self._fleet_stopped = False
         self._progress = ProgressMonitor(settings.stuck_timeout_s, settings.stuck_progress_m)
+        self._detouring = False  # the last decision's goal distance was a detour plan's
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
@@ -747,7 +748,12 @@ class NavigatorNode(LifecycleNode):
                                         throttle_duration_sec=LOG_THROTTLE_S)
             turning = state == 'stopped' and 'd_safe' in reason  # the robot's own doing
             if state == 'navigating' or turning:
-                stuck = self._progress.update(extra.get('goal_distance') or 0.0, now)
+                distance = extra.get('goal_distance') or 0.0
+                detouring = bool(extra.get('detour'))
+                if detouring != self._detouring:  # plan length <-> straight distance
+                    self._detouring = detouring
+                    self._progress.rebase(distance)
+                stuck = self._progress.update(distance, now)
                 if stuck:
                     self._end_goal('stuck', stuck + '; goal cancelled')
                     state, reason = 'stuck', self._ended
