@@ -123,3 +123,33 @@ def test_astar_finds_the_gap_and_keeps_off_blocked_cells():
 def test_bad_detour_settings_are_refused_with_the_name(name, value):
     with pytest.raises(ValueError, match=name):
         DetourSettings(**{name: value})
+
+
+@pytest.mark.parametrize('x_wall', [0.3, 0.35, 0.4])
+def test_a_robot_stalled_right_at_the_wall_is_not_planned_through_it(x_wall):
+    det = Detours(1, DetourSettings(stall_s=1.0), SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
+    scan = wall_scan(pose, x_wall, -4.0, 1.2)
+    for t in np.arange(0.0, 1.3, 0.1):
+        target, active = step(det, float(t), pose, scan, goal)
+    assert active
+    assert 0.3 < math.atan2(target[1], target[0]) < math.pi / 2 + 0.3
+    path = det.paths[0]
+    mem = det.memory[0]
+    row, col, inside = mem.cell_of(path)
+    assert not mem.occupied(1.2)[row[inside], col[inside]].any()
+    assert (path[:, 0] < x_wall).any() and path[-1, 0] > x_wall
+    crossing = path[np.flatnonzero(np.diff(np.sign(path[:, 0] - x_wall)))[0]]
+    assert crossing[1] > 1.2, "it crosses the wall line beyond the wall's end"
+
+
+def test_a_hold_is_not_a_stall():
+    det = Detours(1, DetourSettings(stall_s=1.0), SPEC)
+    pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
+    scan = wall_scan(pose, 0.6, -4.0, 1.2)
+    step(det, 0.0, pose, scan, goal)
+    det.hold(5.0)  # paused from 0 to 5 s
+    _, active = step(det, 5.1, pose, scan, goal)
+    assert not active
+    _, active = step(det, 6.2, pose, scan, goal)
+    assert active

@@ -98,6 +98,9 @@ class WallMemory:
         self.n = n
         self.origin = (pos + goal) / 2.0 - n * s.cell / 2.0  # [m] corner of cell (0, 0)
         self.hit = np.full((n, n), -np.inf, dtype=np.float64)  # [s] last hit of each cell
+        # cell centres within the inflation of a return's cell centre (a free centre keeps at
+        # least the inflation less half a cell diagonal from the return itself: the plan is a
+        # guide; the refinement keeps d_safe from every scan point)
         r = s.inflation / s.cell
         k = math.ceil(r)
         self._disc = [(dy, dx) for dy in range(-k, k + 1) for dx in range(-k, k + 1)
@@ -125,9 +128,13 @@ class WallMemory:
         row, col, inside = self.cell_of(points)
         self.hit[row[inside], col[inside]] = now
 
+    def occupied(self, now: float) -> np.ndarray:
+        """(n, n) bool: cells with a remembered (not forgotten) return."""
+        return self.hit > now - self.settings.memory_s
+
     def blocked(self, now: float) -> np.ndarray:
         """(n, n) bool: cells within the inflation of a remembered (not forgotten) return."""
-        occ = self.hit > now - self.settings.memory_s
+        occ = self.occupied(now)
         out = np.zeros_like(occ)
         n = self.n
         for dy, dx in self._disc:
@@ -152,14 +159,15 @@ class WallMemory:
         row, col, inside = self.cell_of(pts)
         return not bool(blocked[row[inside], col[inside]].any())
 
-    def plan(self, blocked: np.ndarray, start: np.ndarray, goal: np.ndarray
-             ) -> np.ndarray | None:
+    def plan(self, blocked: np.ndarray, start: np.ndarray, goal: np.ndarray,
+             occupied: np.ndarray | None = None) -> np.ndarray | None:
         """
         Plan with A* from ``start`` to ``goal`` (world [m]) through the free cells.
 
-        The cells within the inflation of either end are free for this plan (the robot is
-        already there; the goal is where it must go). An end outside the grid is moved onto
-        its border along the segment.
+        Near either end the inflation is waived (the robot is already there; the goal is where
+        it must go), but never a cell of a remembered return itself (``occupied``): a robot
+        stalled 0.3 m from a wall must not be planned through it. An end outside the grid is
+        moved onto its border.
 
         :return: (L, 2) world points from the start cell to the goal cell (the goal itself
             last), or None (no way through as far as the robot knows, or too many cells).
@@ -175,8 +183,11 @@ class WallMemory:
         for p in ends:
             r, c, _ = self.cell_of(p)
             free[max(int(r) - k, 0):int(r) + k + 1, max(int(c) - k, 0):int(c) + k + 1] = True
+        if occupied is not None:
+            free &= ~occupied
         sr, sc, _ = self.cell_of(ends[0])
         gr, gc, _ = self.cell_of(ends[1])
+        free[sr, sc] = free[gr, gc] = True
         cells = _astar(free, int(sr), int(sc), int(gr), int(gc), s.max_expansions)
         if cells is None:
             return None
@@ -258,6 +269,7 @@ class Detours:
         self.paths: dict[int, np.ndarray] = {}  # (L, 2) world plan of each detouring row
         self.t_plan = np.full(rows, -np.inf)  # [s] of the row's latest plan
         self.t_scan = np.full(rows, -np.inf)  # [s] time of the latest scan remembered
+        self.along = np.zeros(rows)  # [m] where on its plan the row was last (the carrot's base)
         self.detours = 0  # detours started (all rows)
         angles = spec.beam_angles()
         self._cos, self._sin = np.cos(angles), np.sin(angles)
@@ -319,6 +331,10 @@ class Detours:
                                vel[j], float(age[j]))
         return out, self.active[idx].copy()
 
+    def hold(self, now: float) -> None:
+        """Restart every row's stall clock: the robot was held (paused, a sensor stop)."""
+        self.t_ref[:] = now
+
     def goal_of(self, now: float, pose, scan: np.ndarray, goal, others, vel=(0.0, 0.0),
                 scan_age: float = 0.0) -> tuple[tuple, bool]:
         """
@@ -362,6 +378,7 @@ class Detours:
             mem.add(now, pts, np.asarray(others, dtype=np.float64).reshape(-1, 2))
         if not (stalled or self.active[r]):
             return goal
+        occupied = mem.occupied(now)
         blocked = mem.blocked(now)
         if mem.segment_clear(blocked, pos, goal):
             self._end(r, now, dist)
@@ -370,13 +387,14 @@ class Detours:
             self.active[r] = True
             self.detours += 1
         if now - self.t_plan[r] >= s.replan_s or r not in self.paths:
-            path = mem.plan(blocked, pos, goal)
+            path = mem.plan(blocked, pos, goal, occupied)
             self.t_plan[r] = now
             if path is None:
                 self._end(r, now, dist)
                 return goal
             self.paths[r] = path
-        return self._carrot(self.paths[r], pos)
+            self.along[r] = 0.0
+        return self._carrot(r, self.paths[r], pos)
 
     def _end(self, r: int, now: float, dist: float) -> None:
         self.active[r] = False
@@ -384,10 +402,23 @@ class Detours:
         self.ref[r] = dist
         self.t_ref[r] = now
 
-    def _carrot(self, path: np.ndarray, pos: np.ndarray) -> np.ndarray:
-        """Return the policy's goal on ``path``: toward the carrot, at the plan's length."""
+    def _carrot(self, r: int, path: np.ndarray, pos: np.ndarray) -> np.ndarray:
+        """
+        Return the policy's goal on ``path``: toward the carrot, at the plan's length.
+
+        The robot's place on the plan is its nearest plan point within a window ahead of
+        where it was last (from 0.5 m behind to 2 m ahead), so on a route round a thin wall
+        the far leg, nearer across the wall, is never taken for the robot's place.
+        """
         s = self.settings
-        near = int(np.argmin(np.linalg.norm(path - pos, axis=-1)))
+        seg_all = np.linalg.norm(np.diff(path, axis=0), axis=-1)
+        along_all = np.concatenate(([0.0], np.cumsum(seg_all)))
+        window = np.flatnonzero((along_all >= self.along[r] - 0.5)
+                                & (along_all <= self.along[r] + 2.0))
+        if not len(window):
+            window = np.arange(len(path))
+        near = int(window[np.argmin(np.linalg.norm(path[window] - pos, axis=-1))])
+        self.along[r] = along_all[near]
         rest = path[near:]
         seg = np.linalg.norm(np.diff(rest, axis=0), axis=-1)
         along = np.concatenate(([0.0], np.cumsum(seg)))

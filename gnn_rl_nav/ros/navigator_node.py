@@ -734,6 +734,8 @@ class NavigatorNode(LifecycleNode):
         elif blocked or scans is None or pose is None:
             self._gate.send(0.0, 0.0, now, stamp)
             self._progress.hold(now)
+            if pipe.detours is not None:  # held, not stalled
+                pipe.detours.hold(now)
             state, reason = self._held_state(), '; '.join(blocked) or 'no valid scan'
         else:
             try:

@@ -69,6 +69,11 @@ def build_pipeline(settings: NodeSettings, current: Pipeline | None = None) -> P
                    max_neighbours=settings.max_neighbours)
     warm_up(navigator, spec)  # kernels and solver now, not in the first tick; settings checked
     nav = settings.navigator
-    detours = Detours(1, DetourSettings(robot_radius=nav.robot_radius), spec) \
-        if nav.detour else None
+    detours = None
+    if nav.detour:  # a parameter change keeps the robot's memory and detour when it can
+        keep = current is not None and current.detours is not None \
+            and current.detours.settings.robot_radius == nav.robot_radius \
+            and current.spec == spec
+        detours = current.detours if keep else \
+            Detours(1, DetourSettings(robot_radius=nav.robot_radius), spec)
     return Pipeline(settings, used, spec, navigator, detours)
