@@ -153,3 +153,17 @@ def test_a_hold_is_not_a_stall():
     assert not active
     _, active = step(det, 6.2, pose, scan, goal)
     assert active
+
+
+def test_a_detour_keeps_to_the_side_it_took_as_more_of_the_wall_comes_into_sight():
+    # Heading up (+y) along a wall x = 0.4 whose seen part is a bit longer downward: the plan
+    # keeps to the upper end the robot heads to; with the side cost off it takes the lower one.
+    goal = (3.0, 0.0)
+    for cost, upward in ((1.5, True), (1.0, False)):
+        det = Detours(1, DetourSettings(stall_s=1.0, other_side_cost=cost), SPEC)
+        pose = (0.0, 0.0, math.pi / 2)
+        scan = wall_scan(pose, 0.4, -1.4, 1.7)
+        for t in np.arange(0.0, 1.3, 0.1):
+            target, active = step(det, float(t), pose, scan, goal)
+        assert active
+        assert (target[1] > 0) == upward, (cost, target)

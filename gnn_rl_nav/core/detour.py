@@ -67,6 +67,11 @@ class DetourSettings:
     margin: float = 4.0  # [m] the grid reaches this far beyond the robot and the goal
     max_cells: int = 400  # cells per side at most (60 m at 0.15 m)
     max_expansions: int = 12_000  # A* gives up after this many cells (no plan: no detour)
+    # [-] cost factor of the cells on the other side of the robot-goal line than the detour's:
+    # a detour keeps to the side it took (the one the robot was heading to when it started)
+    # unless the other way is this much shorter; without it, each newly seen stretch of wall
+    # flips the plan to the other end and the robot shuttles between the two
+    other_side_cost: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ('stall_s', 'memory_s', 'cell', 'robot_radius', 'lookahead', 'replan_s',
@@ -78,6 +83,8 @@ class DetourSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be >= 0, got {value}')
+        if not (math.isfinite(self.other_side_cost) and self.other_side_cost >= 1.0):
+            raise ValueError(f'other_side_cost must be >= 1, got {self.other_side_cost}')
         if self.max_cells < 16 or self.max_expansions < 100:
             raise ValueError('max_cells must be >= 16 and max_expansions >= 100')
 
@@ -160,14 +167,15 @@ class WallMemory:
         return not bool(blocked[row[inside], col[inside]].any())
 
     def plan(self, blocked: np.ndarray, start: np.ndarray, goal: np.ndarray,
-             occupied: np.ndarray | None = None) -> np.ndarray | None:
+             occupied: np.ndarray | None = None, side: int = 0) -> np.ndarray | None:
         """
         Plan with A* from ``start`` to ``goal`` (world [m]) through the free cells.
 
         Near either end the inflation is waived (the robot is already there; the goal is where
         it must go), but never a cell of a remembered return itself (``occupied``): a robot
         stalled 0.3 m from a wall must not be planned through it. An end outside the grid is
-        moved onto its border.
+        moved onto its border. ``side`` (+1 left of the start-goal line, -1 right, 0 none)
+        makes the cells on the other side cost ``other_side_cost`` times more.
 
         :return: (L, 2) world points from the start cell to the goal cell (the goal itself
             last), or None (no way through as far as the robot knows, or too many cells).
@@ -188,7 +196,14 @@ class WallMemory:
         sr, sc, _ = self.cell_of(ends[0])
         gr, gc, _ = self.cell_of(ends[1])
         free[sr, sc] = free[gr, gc] = True
-        cells = _astar(free, int(sr), int(sc), int(gr), int(gc), s.max_expansions)
+        cost = None
+        if side and s.other_side_cost > 1.0:
+            rows_i, cols_i = np.indices(free.shape)
+            c = self.centre(rows_i, cols_i) - start
+            d = goal - start
+            other = np.sign(d[0] * c[..., 1] - d[1] * c[..., 0]) == -side
+            cost = np.where(other, s.other_side_cost, 1.0)
+        cells = _astar(free, int(sr), int(sc), int(gr), int(gc), s.max_expansions, cost=cost)
         if cells is None:
             return None
         rows, cols = np.array(cells).T
@@ -199,15 +214,17 @@ class WallMemory:
 
 
 def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions: int,
-           weight: float = 1.0) -> list[tuple[int, int]] | None:
+           weight: float = 1.0, cost: np.ndarray | None = None) -> list[tuple[int, int]] | None:
     """
     8-connected A* on a bool grid (no corner cutting); cell path or None.
 
     ``weight`` > 1 inflates the octile heuristic (weighted A*: a path at most ``weight`` times
-    the shortest, through far fewer cells).
+    the shortest, through far fewer cells). ``cost`` (same shape, >= 1) multiplies the length
+    of every step into a cell.
     """
     n = free.shape[1]
     ok = free.ravel().tolist()
+    factor = cost.ravel().tolist() if cost is not None else None
     start, goal = sr * n + sc, gr * n + gc
     steps = [(-1, -1, SQRT2), (-1, 0, 1.0), (-1, 1, SQRT2), (0, -1, 1.0), (0, 1, 1.0),
              (1, -1, SQRT2), (1, 0, 1.0), (1, 1, SQRT2)]
@@ -233,7 +250,7 @@ def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions:
         if expansions > max_expansions:
             return None
         cr, cc = divmod(cur, n)
-        for dr, dc, cost in steps:
+        for dr, dc, step in steps:
             r, c = cr + dr, cc + dc
             if r < 0 or c < 0 or r >= rows or c >= n:
                 continue
@@ -242,7 +259,7 @@ def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions:
                 continue
             if dr and dc and not (ok[cr * n + c] and ok[r * n + cc]):
                 continue  # no diagonal step past a blocked corner
-            ng = gcur + cost
+            ng = gcur + (step * factor[nxt] if factor is not None else step)
             if ng < g.get(nxt, math.inf):
                 g[nxt] = ng
                 parent[nxt] = cur
@@ -270,6 +287,8 @@ class Detours:
         self.t_plan = np.full(rows, -np.inf)  # [s] of the row's latest plan
         self.t_scan = np.full(rows, -np.inf)  # [s] time of the latest scan remembered
         self.along = np.zeros(rows)  # [m] where on its plan the row was last (the carrot's base)
+        self.side = np.zeros(rows, dtype=np.int64)  # the detour's side of the robot-goal line
+        self.switches = np.zeros(rows, dtype=np.int64)  # plans longer than the one they replaced
         self.detours = 0  # detours started (all rows)
         angles = spec.beam_angles()
         self._cos, self._sin = np.cos(angles), np.sin(angles)
@@ -386,15 +405,29 @@ class Detours:
         if stalled:
             self.active[r] = True
             self.detours += 1
+            d = goal - pos  # the side the robot heads to (either side when straight at it)
+            cross = d[0] * math.sin(pose[2]) - d[1] * math.cos(pose[2])
+            self.side[r] = 1 if cross >= 0 else -1
         if now - self.t_plan[r] >= s.replan_s or r not in self.paths:
-            path = mem.plan(blocked, pos, goal, occupied)
+            path = mem.plan(blocked, pos, goal, occupied, int(self.side[r]))
             self.t_plan[r] = now
             if path is None:
                 self._end(r, now, dist)
                 return goal
+            old = self.paths.get(r)
+            if old is not None and _length(path) > self._remaining(r, old, pos) + 0.5:
+                self.switches[r] += 1  # a longer way than the robot was on: the wall goes on
+            self.side[r] = _side(path, pos, goal, s.lookahead) or self.side[r]
             self.paths[r] = path
             self.along[r] = 0.0
         return self._carrot(r, self.paths[r], pos)
+
+    def _remaining(self, r: int, path: np.ndarray, pos: np.ndarray) -> float:
+        """[m] what is left of ``path`` from the robot's place on it."""
+        along = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))))
+        k = int(np.searchsorted(along, self.along[r]))
+        k = min(k, len(path) - 1)
+        return float(np.linalg.norm(path[k] - pos)) + float(along[-1] - along[k])
 
     def _end(self, r: int, now: float, dist: float) -> None:
         self.active[r] = False
@@ -430,3 +463,17 @@ class Detours:
         if d < 1e-6:
             return path[-1].copy()
         return pos + v / d * max(remaining, d)
+
+
+def _length(path: np.ndarray) -> float:
+    """[m] the length of a (L, 2) polyline."""
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=-1).sum())
+
+
+def _side(path: np.ndarray, start: np.ndarray, goal: np.ndarray, ahead: float) -> int:
+    """Side of the start-goal line (+1 left, -1 right, 0 on it) of the plan point ``ahead`` on."""
+    along = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))))
+    p = path[min(int(np.searchsorted(along, ahead)), len(path) - 1)] - start
+    d = goal - start
+    cross = d[0] * p[1] - d[1] * p[0]
+    return 0 if abs(cross) < 1e-9 else (1 if cross > 0 else -1)

@@ -234,7 +234,8 @@ class NavigatorNode(LifecycleNode):
         self._paused = False
         self._fleet_stopped = False
         self._progress = ProgressMonitor(settings.stuck_timeout_s, settings.stuck_progress_m)
-        self._detouring = False  # the last decision's goal distance was a detour plan's
+        # (the last decision's goal distance was a detour plan's, that detour's plan switches)
+        self._detouring: tuple = (False, None)
         self._bad = {'scan': 0, 'odom': 0, 'goal': 0, 'fleet': 0}
         self._ticks = 0
         self._overruns = 0
@@ -751,8 +752,8 @@ class NavigatorNode(LifecycleNode):
             turning = state == 'stopped' and 'd_safe' in reason  # the robot's own doing
             if state == 'navigating' or turning:
                 distance = extra.get('goal_distance') or 0.0
-                detouring = bool(extra.get('detour'))
-                if detouring != self._detouring:  # plan length <-> straight distance
+                detouring = (bool(extra.get('detour')), extra.get('detour_switches'))
+                if detouring != self._detouring:  # plan length <-> straight, or a longer plan
                     self._detouring = detouring
                     self._progress.rebase(distance)
                 stuck = self._progress.update(distance, now)
@@ -859,6 +860,8 @@ class NavigatorNode(LifecycleNode):
                  'neighbours_used': int(decision.neighbours_used[0]),
                  'goal_distance': _num(float(decision.goal_distance[0])),
                  'detour': detouring}
+        if pipe.detours is not None:  # a plan longer than the last one: progress rebased
+            extra['detour_switches'] = int(pipe.detours.switches[0])
         if goal_yaw is not None:
             extra['goal_yaw'] = _num(goal_yaw)
         if turn is not None:
