@@ -63,18 +63,32 @@ def test_a_stall_in_a_crowd_without_a_wall_changes_nothing():
     assert not (det.memory[0].hit > -np.inf).any()  # their bodies were not remembered
 
 
-def test_the_detour_ends_when_the_way_to_the_goal_is_clear():
-    det = Detours(1, DetourSettings(stall_s=1.0, memory_s=0.5), SPEC)
+def test_the_detour_ends_when_a_newer_scan_sees_through_the_wall():
+    det = Detours(1, DetourSettings(stall_s=1.0), SPEC)
     pose, goal = (0.0, 0.0, 0.0), (3.0, 0.0)
     scan = wall_scan(pose, 0.6, -4.0, 1.2)
     for t in np.arange(0.0, 1.3, 0.1):
         _, active = step(det, float(t), pose, scan, goal)
     assert active
-    empty = np.full(SPEC.beams, SPEC.range_max)  # the wall out of sight: forgotten after 0.5 s
-    _, active = step(det, 1.4, pose, empty, goal)
+    # a scan 0.05 s later still shows the wall: still detouring
+    _, active = step(det, 1.35, pose, scan, goal)
     assert active
-    target, active = step(det, 2.0, pose, empty, goal)
+    empty = np.full(SPEC.beams, SPEC.range_max)  # it was a robot or a person: gone now
+    target, active = step(det, 1.4, pose, empty, goal)
     assert not active and target == goal
+    mem = det.memory[0]
+    rows, cols = np.nonzero(mem.occupied(1.4))
+    left = np.linalg.norm(mem.centre(rows, cols), axis=-1)
+    assert len(left) and (left > SPEC.range_max - 0.3 - 0.15).all()  # only the unseen far end
+
+
+def test_remembered_cells_out_of_the_scans_reach_are_forgotten_after_memory_s():
+    s = DetourSettings(memory_s=2.0)
+    mem = WallMemory(s, np.zeros(2), np.array((3.0, 0.0)))
+    mem.add(0.0, np.array([[1.0, 0.0]]), np.zeros((0, 2)))
+    far = np.array([6.0, 0.0])  # the robot moved 5 m away: the cell is out of its scan's reach
+    assert mem.clear_seen_through(1.0, far, 0.0, np.full(SPEC.beams, SPEC.range_max), SPEC) == 0
+    assert mem.occupied(1.9).any() and not mem.occupied(2.1).any()
 
 
 def test_a_new_goal_or_a_clock_going_back_forgets_the_state():

@@ -14,9 +14,11 @@ pipeline variant (``NavigatorSettings.detour``; not in the paper):
    ``cell`` metres in the world (odometry) frame, each cell with the time it was last hit;
    cells not hit for ``memory_s`` are forgotten. Returns within ``dynamic_radius`` of a known
    robot (every fleet state it holds, not only the K the policy sees) are that robot's body
-   and are not remembered. Each scan is remembered once, placed with the pose at its time
-   (the tick's pose moved back by the robot's own velocity times the scan's age: a 5 Hz scan
-   read while turning would otherwise smear walls by decimetres).
+   and are not remembered; a remembered cell that a newer scan sees through (its beam and the
+   two beside it reach ``clear_margin`` beyond it) is forgotten at once (a robot whose state
+   was late or drifted, a person walking by). Each scan is remembered once, placed with the
+   pose at its time (the tick's pose moved back by the robot's own velocity times the scan's
+   age: a 5 Hz scan read while turning would otherwise smear walls by decimetres).
 3. **Blocked.** A stalled robot whose straight segment to the goal passes within
    ``robot_radius + clearance`` of a remembered return starts a detour; otherwise (a crowd) its
    stall timer restarts.
@@ -61,7 +63,10 @@ class DetourSettings:
     cell: float = 0.15  # [m] grid cell
     clearance: float = 0.15  # [m] the plan keeps robot_radius + this from remembered returns
     robot_radius: float = BURGER.radius  # [m]
-    dynamic_radius: float = 0.35  # [m] returns this close to a known robot are its body
+    # [m] returns this close to a known robot are its body: R 0.105 m plus its motion in a late
+    # state plus the drift between two robots' odometry (~0.1 m a minute each under tb3)
+    dynamic_radius: float = 0.6
+    clear_margin: float = 0.3  # [m] a newer scan that reaches this far beyond a cell clears it
     lookahead: float = 1.2  # [m] carrot distance along the plan
     replan_s: float = 1.0  # [s] between plans of a detouring robot
     margin: float = 4.0  # [m] the grid reaches this far beyond the robot and the goal
@@ -79,7 +84,7 @@ class DetourSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f'{name} must be > 0, got {value}')
-        for name in ('progress_m', 'clearance', 'dynamic_radius'):
+        for name in ('progress_m', 'clearance', 'dynamic_radius', 'clear_margin'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f'{name} must be >= 0, got {value}')
@@ -134,6 +139,35 @@ class WallMemory:
             points = points[d2 > self.settings.dynamic_radius ** 2]
         row, col, inside = self.cell_of(points)
         self.hit[row[inside], col[inside]] = now
+
+    def clear_seen_through(self, now: float, at: np.ndarray, yaw: float, scan: np.ndarray,
+                           spec: ObservationSpec) -> int:
+        """
+        Forget remembered cells a newer scan sees through; return how many.
+
+        A cell within the scan's reach whose beam, and the beams on either side of it, all
+        reach ``clear_margin`` beyond it (or read no return) held something that has gone: a
+        robot that drove on (its state was not known, or its odometry and ours drift apart
+        more than ``dynamic_radius``), a person. The neighbouring beams keep a wall seen at a
+        grazing angle. ``at``, ``yaw``: the pose of the scan's time; ``scan`` (beams,) [m].
+        """
+        s = self.settings
+        rows, cols = np.nonzero(self.hit > now - s.memory_s)
+        if not len(rows):
+            return 0
+        rel = self.centre(rows, cols) - at
+        dist = np.linalg.norm(rel, axis=-1)
+        near = (dist > spec.range_min) & (dist < spec.range_max - s.clear_margin)
+        if not near.any():
+            return 0
+        rows, cols, rel, dist = rows[near], cols[near], rel[near], dist[near]
+        beams = len(scan)
+        k = np.rint((np.arctan2(rel[:, 1], rel[:, 0]) - yaw) * beams / (2.0 * math.pi))
+        k = k.astype(np.int64) % beams
+        reach = np.minimum(np.minimum(scan[k], scan[(k - 1) % beams]), scan[(k + 1) % beams])
+        gone = reach > dist + s.clear_margin
+        self.hit[rows[gone], cols[gone]] = -np.inf
+        return int(gone.sum())
 
     def occupied(self, now: float) -> np.ndarray:
         """(n, n) bool: cells with a remembered (not forgotten) return."""
@@ -395,6 +429,7 @@ class Detours:
             ls = sn * self._cos + c * self._sin
             pts = at + np.stack((scan * lc, scan * ls), -1)[hit]
             mem.add(now, pts, np.asarray(others, dtype=np.float64).reshape(-1, 2))
+            mem.clear_seen_through(now, at, yaw, scan, spec)
         if not (stalled or self.active[r]):
             return goal
         occupied = mem.occupied(now)
