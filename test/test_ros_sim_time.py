@@ -75,7 +75,11 @@ def test_sim_time__ticks_and_timeouts_follow_the_simulated_clock(
         ros, tmp_path, time_scale, sim_seconds):
     statuses, world = run_on_sim_clock(ros, tmp_path, time_scale, sim_seconds)
     assert len(statuses) > 10, statuses
-    stale = [m for m in statuses if 'stale' in m['reason'] or 'clock' in m['reason']]
+    # From the first odometry on: a goal can reach the node before the world's first clock and
+    # odometry do (a start-up race on a loaded machine: 'odom stale', pose None), not a timeout
+    # that ran on the wrong clock.
+    first = next(i for i, m in enumerate(statuses) if m['pose'] is not None)
+    stale = [m for m in statuses[first:] if 'stale' in m['reason'] or 'clock' in m['reason']]
     assert not stale, f'{len(stale)} stale stops, first: {stale[0]}'
     navigating = [m for m in statuses if m['state'] == 'navigating']
     rate = tick_rate(navigating)
