@@ -173,9 +173,8 @@ class WallMemory:
         """(n, n) bool: cells with a remembered (not forgotten) return."""
         return self.hit > now - self.settings.memory_s
 
-    def blocked(self, now: float) -> np.ndarray:
-        """(n, n) bool: cells within the inflation of a remembered (not forgotten) return."""
-        occ = self.occupied(now)
+    def blocked(self, occ: np.ndarray) -> np.ndarray:
+        """(n, n) bool: cells within the inflation of the ``occupied`` cells."""
         out = np.zeros_like(occ)
         n = self.n
         for dy, dx in self._disc:
@@ -248,13 +247,12 @@ class WallMemory:
 
 
 def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions: int,
-           weight: float = 1.0, cost: np.ndarray | None = None) -> list[tuple[int, int]] | None:
+           cost: np.ndarray | None = None) -> list[tuple[int, int]] | None:
     """
     8-connected A* on a bool grid (no corner cutting); cell path or None.
 
-    ``weight`` > 1 inflates the octile heuristic (weighted A*: a path at most ``weight`` times
-    the shortest, through far fewer cells). ``cost`` (same shape, >= 1) multiplies the length
-    of every step into a cell.
+    ``cost`` (same shape, >= 1) multiplies the length of every step into a cell (the octile
+    heuristic stays admissible).
     """
     n = free.shape[1]
     ok = free.ravel().tolist()
@@ -299,7 +297,7 @@ def _astar(free: np.ndarray, sr: int, sc: int, gr: int, gc: int, max_expansions:
                 parent[nxt] = cur
                 ddr, ddc = abs(r - gr), abs(c - gc)
                 h = ddr + ddc + (SQRT2 - 2.0) * min(ddr, ddc)
-                heapq.heappush(heap, (ng + weight * h, ng, nxt))
+                heapq.heappush(heap, (ng + h, ng, nxt))
     return None
 
 
@@ -433,7 +431,7 @@ class Detours:
         if not (stalled or self.active[r]):
             return goal
         occupied = mem.occupied(now)
-        blocked = mem.blocked(now)
+        blocked = mem.blocked(occupied)
         if mem.segment_clear(blocked, pos, goal):
             self._end(r, now, dist)
             return goal
@@ -459,7 +457,7 @@ class Detours:
 
     def _remaining(self, r: int, path: np.ndarray, pos: np.ndarray) -> float:
         """[m] what is left of ``path`` from the robot's place on it."""
-        along = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))))
+        along = _arclength(path)
         k = int(np.searchsorted(along, self.along[r]))
         k = min(k, len(path) - 1)
         return float(np.linalg.norm(path[k] - pos)) + float(along[-1] - along[k])
@@ -479,8 +477,7 @@ class Detours:
         the far leg, nearer across the wall, is never taken for the robot's place.
         """
         s = self.settings
-        seg_all = np.linalg.norm(np.diff(path, axis=0), axis=-1)
-        along_all = np.concatenate(([0.0], np.cumsum(seg_all)))
+        along_all = _arclength(path)
         window = np.flatnonzero((along_all >= self.along[r] - 0.5)
                                 & (along_all <= self.along[r] + 2.0))
         if not len(window):
@@ -488,8 +485,7 @@ class Detours:
         near = int(window[np.argmin(np.linalg.norm(path[window] - pos, axis=-1))])
         self.along[r] = along_all[near]
         rest = path[near:]
-        seg = np.linalg.norm(np.diff(rest, axis=0), axis=-1)
-        along = np.concatenate(([0.0], np.cumsum(seg)))
+        along = _arclength(rest)
         k = int(np.searchsorted(along, s.lookahead))
         carrot = rest[min(k, len(rest) - 1)]
         remaining = float(np.linalg.norm(rest[0] - pos)) + float(along[-1])
@@ -500,6 +496,11 @@ class Detours:
         return pos + v / d * max(remaining, d)
 
 
+def _arclength(path: np.ndarray) -> np.ndarray:
+    """(L,) [m] distance along a (L, 2) polyline to each of its points (0 at the first)."""
+    return np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))))
+
+
 def _length(path: np.ndarray) -> float:
     """[m] the length of a (L, 2) polyline."""
     return float(np.linalg.norm(np.diff(path, axis=0), axis=-1).sum())
@@ -507,7 +508,7 @@ def _length(path: np.ndarray) -> float:
 
 def _side(path: np.ndarray, start: np.ndarray, goal: np.ndarray, ahead: float) -> int:
     """Side of the start-goal line (+1 left, -1 right, 0 on it) of the plan point ``ahead`` on."""
-    along = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=-1))))
+    along = _arclength(path)
     p = path[min(int(np.searchsorted(along, ahead)), len(path) - 1)] - start
     d = goal - start
     cross = d[0] * p[1] - d[1] * p[0]
