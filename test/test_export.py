@@ -114,6 +114,29 @@ def test_shipped_onnx__is_the_export_of_the_shipped_pt(name):
 
 
 @pytest.mark.parametrize('name', SHIPPED)
+def test_single_row_session__decides_one_robot_as_the_dynamic_graph_does(name):
+    """The node's fixed-shape batch-1 session: the same numbers, row by row, every shipped file."""
+    pt = policy_path(f'{name}.pt')
+    dynamic = OnnxPolicy.load(onnx_beside(pt))
+    single = OnnxPolicy.load(onnx_beside(pt), single_row=True)
+    assert dynamic.single is None and single.single is not None
+    policy = GnnPolicy.load(pt)
+    for obs in (_random_observations(policy.config.obs, 300, 9),
+                _simulator_observations(policy, 1000)):
+        fields = [getattr(obs, f).numpy() for f in ('scan', 'goal', 'vel', 'nbr', 'nbr_mask')]
+        worst = 0.0
+        for i in range(obs.batch):
+            row = [x[i:i + 1] for x in fields]
+            for got, want in zip(single.act(*row), dynamic.act(*row), strict=True):
+                worst = max(worst, float(np.abs(got - want).max()))
+        assert worst <= TOLERANCE, worst  # fused kernels: ~1e-6 apart
+    # other shapes (a batch, fewer neighbours) still go to the dynamic session
+    obs = _random_observations(ObservationSpec(max_neighbours=2), 3, seed=4)
+    diffs = _max_differences(policy, single, obs)
+    assert max(diffs.values()) <= TOLERANCE, diffs
+
+
+@pytest.mark.parametrize('name', SHIPPED)
 def test_shipped_model_card__names_the_file_the_robot_runs(name):
     card = policy_path(f'{name}.md').read_text()
     assert f'`{name}.onnx`' in card and 'robot' in card

@@ -396,6 +396,20 @@ class Detours:
             ``vel`` own (v [m/s], w [rad/s]); ``scan_age`` [s] of the scan at ``now``.
         :return: ((x, y) world goal for the policy, detouring).
         """
+        # The common case without numpy (~0.2 ms of a Pi tick saved): the same goal, not
+        # stalled, nothing remembered. The same bookkeeping as goals(), which repeats it
+        # harmlessly (same now, same goal) when the row needs the full path.
+        s = self.settings
+        gx, gy = float(goal[0]), float(goal[1])
+        if abs(self.goal[0, 0] - gx) <= 1e-6 and abs(self.goal[0, 1] - gy) <= 1e-6 \
+                and not now < self.last_t[0]:
+            self.last_t[0] = now
+            dist = math.sqrt((gx - pose[0]) ** 2 + (gy - pose[1]) ** 2)
+            if dist < self.ref[0] - s.progress_m:
+                self.ref[0], self.t_ref[0] = dist, now
+            if not self.active[0] and not now - self.t_ref[0] > s.stall_s \
+                    and 0 not in self.memory:
+                return (gx, gy), False
         pts = np.asarray(others, dtype=np.float64).reshape(1, -1, 2)
         target, active = self.goals(
             np.zeros(1, dtype=np.int64), np.array([now], dtype=np.float64),

@@ -8,6 +8,14 @@ config, observation spec, path points; a mismatch raises
 observations to the deterministic raw action, the path and ``k_rep``. One onnxruntime thread
 that does not spin: a robot runs one decision of one row per tick, and a spinning pool would
 burn the core it shares with the LiDAR driver.
+
+``load(..., single_row=True)`` (what the navigator node asks for) adds a second session of the
+same file with the batch fixed to 1 and the neighbour count to the spec's ``max_neighbours``
+(what :func:`~gnn_rl_nav.core.runtime.build_observation` always gives): with every shape known,
+onnxruntime folds the graph's shape arithmetic (Shape, Gather, Range, Expand, ... of the dynamic
+export) away, ~300 nodes to ~180, and one decision costs ~0.6x the CPU (issue 14). Rows of that
+shape go to it, any other shape to the dynamic session; both give the same numbers
+(``test/test_export.py``).
 """
 
 from __future__ import annotations
@@ -34,8 +42,9 @@ class OnnxPolicy:
     """The actor of a policy file as an onnxruntime session (see the module docstring)."""
 
     def __init__(self, session, config: PolicyConfig, meta: dict, path: Path,
-                 source_sha256: str | None = None):
+                 source_sha256: str | None = None, single=None):
         self.session = session
+        self.single = single  # the batch-1 session with fixed shapes, or None
         self.config = config
         self.meta = meta
         self.path = path
@@ -43,28 +52,20 @@ class OnnxPolicy:
 
     @classmethod
     def load(cls, path: str | Path, expect: ObservationSpec | None = None,
-             path_points: int | None = None) -> 'OnnxPolicy':
+             path_points: int | None = None, single_row: bool = False) -> 'OnnxPolicy':
         """
         Load an exported policy; refuse one that is corrupt or does not match.
 
         :param expect: the observation spec the caller will feed; every field must match.
         :param path_points: the number of path points the caller expects, if it cares.
+        :param single_row: also build the fixed-shape batch-1 session (module docstring).
         :raises PolicyFileError: naming the file and what is wrong or differs.
         """
-        import onnxruntime as ort
-
         path = Path(path)
         if not path.is_file():
             raise PolicyFileError(f'policy file {path} does not exist')
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = 1
-        options.inter_op_num_threads = 1
-        options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        options.add_session_config_entry('session.intra_op.allow_spinning', '0')
-        options.log_severity_level = 3  # errors only
         try:
-            session = ort.InferenceSession(str(path), options,
-                                           providers=['CPUExecutionProvider'])
+            session = _session(path)
         except Exception as exc:  # noqa: BLE001 - any unreadable file gets the same clear error
             raise PolicyFileError(f'policy file {path} is not a readable ONNX model: {exc}') \
                 from exc
@@ -91,7 +92,10 @@ class OnnxPolicy:
         if path_points is not None and config.path_points != path_points:
             raise PolicyFileError(f'policy file {path} has {config.path_points} path points, '
                                   f'expected {path_points}')
-        return cls(session, config, meta, path, props.get('source_sha256'))
+        single = None
+        if single_row:
+            single = _session(path, {'batch': 1, 'neighbours': config.obs.max_neighbours})
+        return cls(session, config, meta, path, props.get('source_sha256'), single)
 
     def act(self, scan: np.ndarray, goal: np.ndarray, vel: np.ndarray, nbr: np.ndarray,
             nbr_mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -105,5 +109,24 @@ class OnnxPolicy:
                 'vel': np.ascontiguousarray(vel, dtype=np.float32),
                 'nbr': np.ascontiguousarray(nbr, dtype=np.float32).reshape(len(scan), -1, 4),
                 'nbr_mask': np.ascontiguousarray(nbr_mask, dtype=bool).reshape(len(scan), -1)}
-        raw, path, k_rep = self.session.run(None, feed)
+        session = self.session
+        if self.single is not None and feed['nbr'].shape[:2] == (
+                1, self.config.obs.max_neighbours):
+            session = self.single
+        raw, path, k_rep = session.run(None, feed)
         return raw, path, k_rep
+
+
+def _session(path: Path, fixed: dict | None = None):
+    """One onnxruntime session of ``path`` on one non-spinning thread; ``fixed``: dim sizes."""
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 1
+    options.inter_op_num_threads = 1
+    options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    options.add_session_config_entry('session.intra_op.allow_spinning', '0')
+    options.log_severity_level = 3  # errors only
+    for name, size in (fixed or {}).items():
+        options.add_free_dimension_override_by_name(name, size)
+    return ort.InferenceSession(str(path), options, providers=['CPUExecutionProvider'])

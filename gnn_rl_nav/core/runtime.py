@@ -288,9 +288,9 @@ class OnnxNavigator:
 
     def refiner(self):
         """Return the refinement backend of ``settings.refine_solver`` (``sqp``: numpy + DAQP)."""
-        from gnn_rl_nav.core.refine import make_refiner  # torch only for 'dual'
-
         if self._refiner is None or self._refiner.name != self.settings.refine_solver:
+            from gnn_rl_nav.core.refine import make_refiner  # torch only for 'dual'
+
             self._refiner = make_refiner(self.settings.refine_solver)
         return self._refiner
 
@@ -423,7 +423,7 @@ def load_navigator(policy_file: str | Path, settings: NavigatorSettings = Naviga
     if not onnx_file.is_file():
         raise PolicyFileError(f'exported policy {onnx_file} does not exist (write it with '
                               f'gnn-rl-nav export --policy {path})')
-    policy = OnnxPolicy.load(onnx_file)
+    policy = OnnxPolicy.load(onnx_file, single_row=True)  # the node decides one row a tick
     if pt_file.is_file() and policy.source_sha256 not in (None, _sha256(pt_file)):
         raise PolicyFileError(f'exported policy {onnx_file} was not exported from {pt_file} '
                               f'(stale: run gnn-rl-nav export --policy {pt_file})')
