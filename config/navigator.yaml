@@ -12,7 +12,7 @@
     k_rep_mode: policy                # policy | scale (k_rep x the policy's) | fixed (k_rep)
     k_rep: 1.0                        # [-] factor (scale) or [m^3] coefficient (fixed)
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
-    apf_tangential: 0.0               # [-] clockwise APF term (not in the paper), 0 = off
+    apf_tangential: 0.5               # [-] clockwise APF term (not in the paper), 0 = off (the paper's APF)
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
     refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual

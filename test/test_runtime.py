@@ -74,6 +74,10 @@ def test_apf_and_follower__numpy_is_the_torch_code():
     _close(mask[:, :SPEC.beams], t_mask)
     ours = rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3)
     _close(ours, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3))
+    for tangential in (0.5, 1.0):  # the clockwise term (apf_tangential)
+        turned = rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3, tangential)
+        assert np.abs(turned - ours).max() > 1e-3  # the term moved something
+        _close(turned, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, tangential))
     for settings in (FollowerSettings(), FollowerSettings.waffle()):
         for p in (path, ours, path[:, :1] * 0.1, np.zeros_like(path)):
             _close(rt.follow(p, settings), follower.follow(torch.from_numpy(p), settings))

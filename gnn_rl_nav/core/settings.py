@@ -79,7 +79,7 @@ class NavigatorSettings:
     robot_radius: float = BURGER.radius  # [m] R_s; neighbours are discs of this radius
     goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
-    apf_tangential: float = 0.0  # [-] clockwise term of the APF (core/apf.py; not in the paper)
+    apf_tangential: float = 0.5  # [-] clockwise term of the APF (core/apf.py; not in the paper)
     # a stalled robot with a remembered wall across its way detours round it (core/detour.py;
     # not in the paper)
     detour: bool = True

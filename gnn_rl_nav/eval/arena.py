@@ -154,8 +154,9 @@ def _wanted(row: Row, args) -> dict:
         'policy_sha256': file_sha256(policy_file) if policy_file else None,
         'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian' else None,
         'arena_max_steps': args.max_steps,
-        # the pipeline rows ran with the navigator's default detour (core/detour.py)
+        # the pipeline rows ran with the navigator's default detour (core/detour.py) and APF
         'detour': NavigatorSettings().detour if policy_file else None,
+        'apf_tangential': NavigatorSettings().apf_tangential if policy_file else None,
         'realism': {'profile': row.profile, **load_realism(row.profile).as_dict()},
     }
 

@@ -460,6 +460,7 @@ def run_eval(
     }
     if isinstance(controller, NavigatorController):
         result['detour'] = controller.navigator.settings.detour
+        result['apf_tangential'] = controller.navigator.settings.apf_tangential
         result['detours_started'] = controller.detours_started + (
             controller.detours.detours if controller.detours is not None else 0)
         result['refine_failed_share'] = (controller.refine_failed / controller.decisions
