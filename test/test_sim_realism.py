@@ -103,7 +103,12 @@ def test_ideal__reproduces_the_synchronous_simulator_bit_for_bit():
         assert w.pos.double().flatten().tolist() == pinned[method]['pos'], method
         assert w.yaw.double().flatten().tolist() == pinned[method]['yaw'], method
         assert w.path_length.double().flatten().tolist() == pinned[method]['path_length']
-        assert float(env.stack.double().sum()) == pinned[method]['stack_sum'], method
+        # The scans' checksum: float32 ranges from vectorised math whose last bits differ
+        # between CPU hosts (an AMD EPYC host moved the sum by 1.7e-6 m of 19484 m, 9e-11
+        # relative, with every trajectory above still bit for bit); one beam moved by
+        # 2e-5 m would exceed this tolerance.
+        assert float(env.stack.double().sum()) == pytest.approx(
+            pinned[method]['stack_sum'], rel=1e-9, abs=0.0), method
 
 
 def test_scan_rate__a_5hz_robots_frames_are_0_2_s_apart_and_advance_only_on_a_scan():
