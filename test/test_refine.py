@@ -340,8 +340,13 @@ def test_ipopt_refiner__ctrl_c_during_a_solve_still_interrupts_the_program():
     import subprocess
     import sys
 
+    # The child starts as a terminal's program would: SIGINT unblocked, Python's handler. A
+    # blocked or ignored SIGINT is inherited across exec, and gives what the full suite showed
+    # twice on 2026-12-22 (exit 3: the Ctrl-C never delivered) while the test alone passed.
     code = (
         'import os, signal, threading\n'
+        'signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})\n'
+        'signal.signal(signal.SIGINT, signal.default_int_handler)\n'
         'from gnn_rl_nav.apps.bench_refine import make_cases\n'
         'from gnn_rl_nav.core.refine import make_refiner\n'
         'path, points, mask, margin = make_cases(2000, 6, 0)\n'
