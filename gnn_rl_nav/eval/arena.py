@@ -45,10 +45,11 @@ import time
 import numpy as np
 
 from gnn_rl_nav.core.robot import BURGER
-from gnn_rl_nav.core.settings import DEFAULT_REFINE_SOLVER, NavigatorSettings
+from gnn_rl_nav.core.settings import DEFAULT_REFINE_SOLVER
 from gnn_rl_nav.eval.harness import (
     ALL_METHODS,
     file_sha256,
+    pipeline_defaults,
     REFINE_SOLVERS,
     repo_relative,
     resolve_policy,
@@ -154,9 +155,7 @@ def _wanted(row: Row, args) -> dict:
         'policy_sha256': file_sha256(policy_file) if policy_file else None,
         'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian' else None,
         'arena_max_steps': args.max_steps,
-        # the pipeline rows ran with the navigator's default detour (core/detour.py) and APF
-        'detour': NavigatorSettings().detour if policy_file else None,
-        'apf_tangential': NavigatorSettings().apf_tangential if policy_file else None,
+        **pipeline_defaults(policy_file),  # the detour and the APF they ran with
         'realism': {'profile': row.profile, **load_realism(row.profile).as_dict()},
     }
 

@@ -218,6 +218,19 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
         ) from None
 
 
+# Result fields of the navigator's defaults that a pipeline row ran with (core/detour.py, the
+# APF's clockwise term): the arena's and reproduce's row caches compare them.
+PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential')
+
+
+def pipeline_defaults(policy_file) -> dict:
+    """Default navigator fields a row with ``policy_file`` runs with (None: a baseline)."""
+    from gnn_rl_nav.core.settings import NavigatorSettings
+
+    defaults = NavigatorSettings()
+    return {k: getattr(defaults, k) if policy_file else None for k in PIPELINE_DEFAULT_FIELDS}
+
+
 def load_navigator(method: str, path: Path, refine_solver: str, overrides: dict | None = None):
     """
     Load a policy file and build the pipeline.
@@ -459,8 +472,8 @@ def run_eval(
         'wall_s': wall,
     }
     if isinstance(controller, NavigatorController):
-        result['detour'] = controller.navigator.settings.detour
-        result['apf_tangential'] = controller.navigator.settings.apf_tangential
+        result.update({k: getattr(controller.navigator.settings, k)
+                       for k in PIPELINE_DEFAULT_FIELDS})
         result['detours_started'] = controller.detours_started + (
             controller.detours.detours if controller.detours is not None else 0)
         result['refine_failed_share'] = (controller.refine_failed / controller.decisions

@@ -28,10 +28,10 @@ import subprocess
 import sys
 import time
 
-from gnn_rl_nav.core.settings import NavigatorSettings
 from gnn_rl_nav.eval.harness import (
     DEFAULT_REFINE_SOLVER,
     file_sha256,
+    pipeline_defaults,
     REFINE_SOLVERS,
     repo_relative,
     resolve_policy,
@@ -390,9 +390,7 @@ def run_row(row: Row, args, cache: Path) -> None:
             'policy_sha256': file_sha256(policy_file) if policy_file else None,
             'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian'
             else None, 'quick': bool(args.quick),
-            # the pipeline rows ran with the navigator's default detour (core/detour.py) and APF
-            'detour': NavigatorSettings().detour if policy_file else None,
-            'apf_tangential': NavigatorSettings().apf_tangential if policy_file else None,
+            **pipeline_defaults(policy_file),  # the detour and the APF they ran with
             'realism': {'profile': 'ideal', **load_realism('ideal').as_dict()}}
     json_path = args.results_dir / f'{row.key}.json'
     figure = (row.scenario, row.robots, row.method) in FIGURE_ROWS and not args.no_figures
