@@ -244,3 +244,37 @@ def test_reading_time__uses_a_plausible_stamp_and_ignores_an_implausible_one():
     assert reading_time(100.0, 5000.0, 4999.7) == pytest.approx(99.7)
     assert reading_time(100.0, 5000.0, 0.0) == 100.0  # unset stamp
     assert reading_time(100.0, 5000.0, 5030.0) == 100.0  # a clock far ahead
+
+
+def test_reading_time__before_a_simulated_clock_starts_is_the_stamp():
+    from gnn_rl_nav.core.command_gate import reading_time
+
+    # under use_sim_time the clock reads 0 until the first /clock: only the stamp says when
+    assert reading_time(0.0, 0.0, 3.9, clock_started=False) == 3.9
+    assert reading_time(0.0, 0.0, 0.0, clock_started=False) == 0.0  # unset: the arrival
+    assert reading_time(0.0, 0.0, math.nan, clock_started=False) == 0.0
+
+
+def test_command_gate__a_scan_stamped_just_before_the_first_clock_is_fresh_at_it():
+    from gnn_rl_nav.core.command_gate import CommandGate
+
+    sent = []
+    gate = CommandGate(lambda v, w, stamp: sent.append((v, w)), 0.22, 2.84, 0.5)
+    gate.mark('scan', 3.9)  # a scan and odometry that came before /clock started
+    gate.mark('odom', 3.95)
+    assert gate.stale(4.0) == []
+    assert gate.send(0.2, 0.0, 4.0) == (0.2, 0.0)
+
+
+def test_command_gate__a_reading_far_ahead_of_the_clock_stops_and_the_next_replaces_it():
+    from gnn_rl_nav.core.command_gate import CommandGate
+
+    sent = []
+    gate = CommandGate(lambda v, w, stamp: sent.append((v, w)), 0.22, 2.84, 0.5)
+    gate.mark('scan', 1e9)  # a rogue stamp before the simulated clock started
+    gate.mark('odom', 4.0)
+    reasons = gate.stale(4.0)
+    assert len(reasons) == 1 and 'scan stamped' in reasons[0] and 'ahead' in reasons[0]
+    assert gate.send(0.2, 0.0, 4.0) == (0.0, 0.0)
+    gate.mark('scan', 4.05)  # a good one: fresh again, not kept stale by the rogue one
+    assert gate.stale(4.1) == [] and gate.send(0.2, 0.0, 4.1) == (0.2, 0.0)

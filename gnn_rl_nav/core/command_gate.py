@@ -4,7 +4,10 @@ The last line before a velocity command leaves the navigator: freshness, holds, 
 :class:`CommandGate` is shared by the control tick and a watchdog running on another thread:
 
 * every scan and odometry reading marks its sensor fresh at the time it was taken
-  (:func:`reading_time`: the header stamp where the clock is plausible, else the arrival);
+  (:func:`reading_time`: the header stamp where the clock is plausible, else the arrival;
+  the stamp alone while a simulated clock has not started); a reading time more than
+  ``PLAUSIBLE_DELAY_S[1]`` ahead of the clock does not count as fresh, and the next reading
+  replaces it;
 * a *hold* (a blind LiDAR, an odometry jump, shutdown) forces zero until it is released;
 * :meth:`CommandGate.send` publishes, under one lock, zero when a sensor is older than
   ``sensor_timeout_s`` or a hold is set, else the command clamped to the robot model's limits,
@@ -26,15 +29,22 @@ SENSORS = ('scan', 'odom')
 PLAUSIBLE_DELAY_S = (-0.05, 1.0)  # [s] a stamp this far behind our clock (or ahead) is trusted
 
 
-def reading_time(arrival: float, clock_now: float, stamp: float) -> float:
+def reading_time(arrival: float, clock_now: float, stamp: float,
+                 clock_started: bool = True) -> float:
     """
-    When a reading was taken, on the monotonic clock of ``arrival`` [s].
+    When a reading was taken, on the clock of ``arrival`` [s].
 
-    :param arrival: monotonic time it arrived [s]; ``clock_now``: the ROS clock then [s];
-        ``stamp``: its header stamp [s] on the ROS clock.
+    :param arrival: time it arrived on the gate's clock [s]; ``clock_now``: the ROS clock then
+        [s]; ``stamp``: its header stamp [s] on the ROS clock.
+    :param clock_started: False while a simulated clock (``use_sim_time``, where the gate's
+        clock is the ROS clock) has not received its first ``/clock``: it reads 0 then, so
+        ``arrival`` says nothing and the stamp (when set) is the only time there is (a scan
+        stamped 3.9 s that came just before the first ``/clock`` is not 3.9 s old at it).
     :return: ``arrival`` less the delay the stamp shows, when that delay is plausible (a
         synchronised clock); else ``arrival`` (an unset or unsynchronised stamp says nothing).
     """
+    if not clock_started:
+        return stamp if math.isfinite(stamp) and stamp > 0.0 else arrival
     delay = clock_now - stamp
     if math.isfinite(delay) and PLAUSIBLE_DELAY_S[0] <= delay <= PLAUSIBLE_DELAY_S[1]:
         return arrival - max(delay, 0.0)
@@ -62,7 +72,10 @@ class CommandGate:
         """Record a good reading of ``sensor`` taken at ``taken`` (monotonic [s])."""
         with self._lock:
             old = self._fresh[sensor]
-            self._fresh[sensor] = taken if old is None else max(old, taken)
+            # the newest reading counts, unless the kept one is implausibly far ahead of this
+            # (a stamp from before a simulated clock started; it is not fresh, see stale)
+            if old is None or taken > old or old - taken > PLAUSIBLE_DELAY_S[1]:
+                self._fresh[sensor] = taken
 
     def invalidate(self, sensor: str) -> None:
         """Record a bad reading: ``sensor`` counts as missing from now on."""
@@ -81,6 +94,8 @@ class CommandGate:
             age = self.age(sensor, now)
             if age is None:
                 reasons.append(f'no valid {sensor}')
+            elif age < -PLAUSIBLE_DELAY_S[1]:
+                reasons.append(f'{sensor} stamped {-age:.2f} s ahead of the clock')
             elif age >= self.sensor_timeout_s:
                 reasons.append(f'{sensor} stale ({age:.2f} s old, sensor_timeout_s '
                                f'{self.sensor_timeout_s:g})')

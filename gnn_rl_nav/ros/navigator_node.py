@@ -467,6 +467,12 @@ class NavigatorNode(LifecycleNode):
     def _ros_now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _reading_time(self, arrival: float, stamp: float) -> float:
+        """When a reading arriving at ``arrival`` (``_now``) stamped ``stamp`` was taken [s]."""
+        ros_now = arrival if self._sim_time else self._ros_now()
+        # (under sim time the ROS clock reads 0 until the first /clock)
+        return reading_time(arrival, ros_now, stamp, clock_started=ros_now > 0.0)
+
     def _on_scan(self, msg: LaserScan) -> None:
         arrival = self._now()
         pipe = self._pipe
@@ -481,7 +487,7 @@ class NavigatorNode(LifecycleNode):
             self._gate.invalidate('scan')
             self._bad_message('scan', exc)
             return
-        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(msg.header.stamp))
+        taken = self._reading_time(arrival, conv.stamp_to_sec(msg.header.stamp))
         with self._lock:
             if self._scans is None or self._memory is None:
                 return  # cleaned up meanwhile
@@ -527,7 +533,7 @@ class NavigatorNode(LifecycleNode):
             self._gate.invalidate('odom')
             self._bad_message('odom', exc)
             return
-        taken = reading_time(arrival, self._ros_now(), conv.stamp_to_sec(stamp))
+        taken = self._reading_time(arrival, conv.stamp_to_sec(stamp))
         jumped = self._odom_check.update(pose, taken)
         if jumped:
             with self._lock:
