@@ -130,10 +130,12 @@ def test_single_row_session__decides_one_robot_as_the_dynamic_graph_does(name):
             for got, want in zip(single.act(*row), dynamic.act(*row), strict=True):
                 worst = max(worst, float(np.abs(got - want).max()))
         assert worst <= TOLERANCE, worst  # fused kernels: ~1e-6 apart
-    # other shapes (a batch, fewer neighbours) still go to the dynamic session
+    assert single._session is None  # one row a call: the dynamic session was never built
+    # other shapes (a batch, fewer neighbours) still go to the dynamic session, built for them
     obs = _random_observations(ObservationSpec(max_neighbours=2), 3, seed=4)
     diffs = _max_differences(policy, single, obs)
     assert max(diffs.values()) <= TOLERANCE, diffs
+    assert single._session is not None
 
 
 @pytest.mark.parametrize('name', SHIPPED)

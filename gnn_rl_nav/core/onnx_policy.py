@@ -14,7 +14,8 @@ same file with the batch fixed to 1 and the neighbour count to the spec's ``max_
 (what :func:`~gnn_rl_nav.core.runtime.build_observation` always gives): with every shape known,
 onnxruntime folds the graph's shape arithmetic (Shape, Gather, Range, Expand, ... of the dynamic
 export) away, ~300 nodes to ~180, and one decision costs ~0.6x the CPU (issue 14). Rows of that
-shape go to it, any other shape to the dynamic session; both give the same numbers
+shape go to it, any other shape to the dynamic session, which is then built on first use (a
+node never needs it: ~60 ms of start-up CPU saved); both give the same numbers
 (``test/test_export.py``).
 """
 
@@ -43,7 +44,7 @@ class OnnxPolicy:
 
     def __init__(self, session, config: PolicyConfig, meta: dict, path: Path,
                  source_sha256: str | None = None, single=None):
-        self.session = session
+        self._session = session  # the dynamic-shape session, or None until first needed
         self.single = single  # the batch-1 session with fixed shapes, or None
         self.config = config
         self.meta = meta
@@ -64,8 +65,12 @@ class OnnxPolicy:
         path = Path(path)
         if not path.is_file():
             raise PolicyFileError(f'policy file {path} does not exist')
+        fixed = None
+        if single_row:  # (the sizes are overrides by name: a graph without them ignores them)
+            fixed = {'batch': 1, 'neighbours': ObservationSpec().max_neighbours
+                     if expect is None else expect.max_neighbours}
         try:
-            session = _session(path)
+            session = _session(path, fixed)
         except Exception as exc:  # noqa: BLE001 - any unreadable file gets the same clear error
             raise PolicyFileError(f'policy file {path} is not a readable ONNX model: {exc}') \
                 from exc
@@ -92,10 +97,18 @@ class OnnxPolicy:
         if path_points is not None and config.path_points != path_points:
             raise PolicyFileError(f'policy file {path} has {config.path_points} path points, '
                                   f'expected {path_points}')
-        single = None
-        if single_row:
-            single = _session(path, {'batch': 1, 'neighbours': config.obs.max_neighbours})
-        return cls(session, config, meta, path, props.get('source_sha256'), single)
+        if not single_row:
+            return cls(session, config, meta, path, props.get('source_sha256'))
+        if fixed['neighbours'] != config.obs.max_neighbours:  # (expect is None: the file's)
+            session = _session(path, {'batch': 1, 'neighbours': config.obs.max_neighbours})
+        return cls(None, config, meta, path, props.get('source_sha256'), single=session)
+
+    @property
+    def session(self):
+        """The dynamic-shape session (built on first use where ``single_row`` loaded one)."""
+        if self._session is None:
+            self._session = _session(self.path)
+        return self._session
 
     def act(self, scan: np.ndarray, goal: np.ndarray, vel: np.ndarray, nbr: np.ndarray,
             nbr_mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -109,10 +122,11 @@ class OnnxPolicy:
                 'vel': np.ascontiguousarray(vel, dtype=np.float32),
                 'nbr': np.ascontiguousarray(nbr, dtype=np.float32).reshape(len(scan), -1, 4),
                 'nbr_mask': np.ascontiguousarray(nbr_mask, dtype=bool).reshape(len(scan), -1)}
-        session = self.session
         if self.single is not None and feed['nbr'].shape[:2] == (
                 1, self.config.obs.max_neighbours):
             session = self.single
+        else:
+            session = self.session
         raw, path, k_rep = session.run(None, feed)
         return raw, path, k_rep
 
