@@ -16,7 +16,7 @@
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
     refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual
-    robot_model: burger               # burger | waffle_pi | custom: the hard limits (read-only)
+    robot_model: auto                 # auto = $TURTLEBOT3_MODEL (burger if unset) | burger | waffle | waffle_pi | custom (read-only)
     max_lin_vel: 0.0                  # [m/s] 0 = the model's (burger 0.22, waffle pi 0.26)
     max_ang_vel: 0.0                  # [rad/s] 0 = the model's (burger 2.84, waffle pi 1.82)
     robot_radius: 0.0                 # [m] R_s, 0 = the model's (burger 0.105, waffle pi 0.22)

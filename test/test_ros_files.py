@@ -11,6 +11,7 @@ import yaml
 
 from gnn_rl_nav.ros import navigator_node as nn
 from gnn_rl_nav.ros.health_output import OUTPUT_PARAMETERS
+from gnn_rl_nav.ros.navigator_params import robot_limits
 from gnn_rl_nav.ros.pose_input import POSE_PARAMETERS
 
 REPO = Path(__file__).resolve().parents[1]
@@ -169,3 +170,28 @@ def test_start_up_checks__name_the_closest_parameter_and_match_params_file_keys(
     good.write_text('/tb3_1/navigator:\n  ros__parameters:\n    d_safe: 0.3\n')
     assert 'no entry for this node (/tb3_0/navigator)' in check_command_line(
         ['--ros-args', '-r', '__ns:=/tb3_0', '--params-file', str(good)], 'navigator')
+
+
+@pytest.mark.parametrize('env, model, radius', [
+    ({}, 'burger (TURTLEBOT3_MODEL unset)', 0.105),
+    ({'TURTLEBOT3_MODEL': 'waffle_pi'}, 'waffle_pi (TURTLEBOT3_MODEL)', 0.22),
+    ({'TURTLEBOT3_MODEL': 'waffle'}, 'waffle (TURTLEBOT3_MODEL)', 0.22),
+    ({'TURTLEBOT3_MODEL': ' Burger '}, 'burger (TURTLEBOT3_MODEL)', 0.105),
+])
+def test_robot_model_auto__takes_the_turtlebot3_model_variable(env, model, radius):
+    values = _yaml_parameters()
+    assert values['robot_model'] == 'auto'  # the shipped default
+    name, hard, lin, ang = robot_limits(values, env)
+    assert name == model and hard.radius == radius
+    assert (lin, ang) == (hard.max_lin_vel, hard.max_ang_vel)
+
+
+def test_robot_model_auto__refuses_a_turtlebot3_model_it_does_not_know():
+    with pytest.raises(ValueError, match="TURTLEBOT3_MODEL, which is 'waffle_pie'"):
+        robot_limits(_yaml_parameters(), {'TURTLEBOT3_MODEL': 'waffle_pie'})
+    # an explicit model does not read the variable; a speed above it names where it came from
+    assert robot_limits({**_yaml_parameters(), 'robot_model': 'burger'},
+                           {'TURTLEBOT3_MODEL': 'waffle_pie'})[0] == 'burger'
+    with pytest.raises(ValueError, match=r'robot_model waffle_pi \(TURTLEBOT3_MODEL\)'):
+        robot_limits({**_yaml_parameters(), 'max_ang_vel': 2.0},
+                        {'TURTLEBOT3_MODEL': 'waffle_pi'})

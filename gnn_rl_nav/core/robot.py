@@ -7,7 +7,8 @@ literal ``0.105`` or a second ``REACHED = ...`` elsewhere is a bug waiting for t
 disagree.
 
 * :class:`RobotSpec` (a disc and its velocity limits) and the named Turtlebot3 models in
-  :data:`ROBOT_MODELS`, looked up with :func:`robot_spec` (``robot_model: burger | waffle_pi``);
+  :data:`ROBOT_MODELS`, looked up with :func:`robot_spec` (``robot_model: burger | waffle |
+  waffle_pi``; :func:`model_from_env` reads ``TURTLEBOT3_MODEL`` as ROBOTIS' launch files do);
 * :data:`GOAL_TOLERANCE`: the arrival radius shared by the navigator, the simulator and the fake
   world;
 * :class:`RobotState`: a simulated robot's state in an episode (the simulator's ``status``
@@ -70,16 +71,39 @@ BURGER = RobotSpec(radius=0.105, max_lin_vel=0.22, max_ang_vel=2.84)
 #: firmware (turtlebot3_waffle.h: 0.220 m) and the radius neighbours are inflated by.
 WAFFLE_PI = RobotSpec(radius=0.22, max_lin_vel=0.26, max_ang_vel=1.82)
 
+#: Turtlebot3 waffle (the camera-less predecessor of the waffle pi): the same chassis, motors
+#: and firmware limits (turtlebot3_waffle.h serves both), so the same numbers.
+WAFFLE = WAFFLE_PI
+
 #: Named models for the ``robot_model`` parameter (``custom`` means: take the explicit
 #: ``robot_radius`` / ``max_lin_vel`` / ``max_ang_vel`` values instead).
-ROBOT_MODELS: dict[str, RobotSpec] = {'burger': BURGER, 'waffle_pi': WAFFLE_PI}
+ROBOT_MODELS: dict[str, RobotSpec] = {'burger': BURGER, 'waffle': WAFFLE, 'waffle_pi': WAFFLE_PI}
 CUSTOM_MODEL = 'custom'
-DEFAULT_MODEL = 'burger'
+AUTO_MODEL = 'auto'  # the model named by MODEL_ENV, FALLBACK_MODEL where it is unset
+MODEL_ENV = 'TURTLEBOT3_MODEL'  # set on every Turtlebot3 (ROBOTIS' bringup reads it too)
+FALLBACK_MODEL = 'burger'
+DEFAULT_MODEL = AUTO_MODEL
+
+
+def model_from_env(env) -> tuple[str, str]:
+    """
+    Return ``(model, where from)`` for ``robot_model: auto``: ``$TURTLEBOT3_MODEL``, else burger.
+
+    :param env: the environment (``os.environ``).
+    :raises ValueError: a ``TURTLEBOT3_MODEL`` that names no model (the message names both).
+    """
+    value = env.get(MODEL_ENV, '').strip()
+    if not value:
+        return FALLBACK_MODEL, f'{MODEL_ENV} unset'
+    if value.lower() not in ROBOT_MODELS:
+        raise ValueError(f'robot_model {AUTO_MODEL} takes {MODEL_ENV}, which is {value!r}, not '
+                         f'one of {", ".join(ROBOT_MODELS)}; fix {MODEL_ENV} or set robot_model')
+    return value.lower(), MODEL_ENV
 
 
 def robot_spec(name: str) -> RobotSpec:
     """
-    Return the :class:`RobotSpec` of a named model (``burger`` or ``waffle_pi``).
+    Return the :class:`RobotSpec` of a named model (``burger``, ``waffle`` or ``waffle_pi``).
 
     :raises ValueError: for any other name (``custom`` included: it has no fixed numbers),
         naming the models there are.

@@ -5,8 +5,9 @@ ROS-free apart from :mod:`gnn_rl_nav.ros.params` (the descriptor builder): the n
 :data:`PARAMETERS`, passes their values to :func:`settings_from_values` and refuses a live change
 of a :data:`READ_ONLY` one with :data:`READ_ONLY` 's reason.
 
-The robot model (``robot_model: burger | waffle_pi | custom``, :mod:`gnn_rl_nav.core.robot`)
-sets the hard limits: ``max_lin_vel`` / ``max_ang_vel`` / ``robot_radius`` 0.0 take the
+The robot model (``robot_model: auto | burger | waffle | waffle_pi | custom``,
+:mod:`gnn_rl_nav.core.robot`; ``auto``, the default, is ``$TURTLEBOT3_MODEL``, burger where it
+is unset) sets the hard limits: ``max_lin_vel`` / ``max_ang_vel`` / ``robot_radius`` 0.0 take the
 model's numbers, a speed above the model's is refused, a radius below it too; ``custom`` takes
 the three values as given (each > 0).
 """
@@ -15,10 +16,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+import os
 
 from gnn_rl_nav.core.fleet_filter import FleetFilterSettings
 from gnn_rl_nav.core.observation import ObservationSpec
-from gnn_rl_nav.core.robot import CUSTOM_MODEL, DEFAULT_MODEL, ROBOT_MODELS, robot_spec, RobotSpec
+from gnn_rl_nav.core.robot import (
+    AUTO_MODEL,
+    CUSTOM_MODEL,
+    DEFAULT_MODEL,
+    model_from_env,
+    ROBOT_MODELS,
+    robot_spec,
+    RobotSpec,
+)
 from gnn_rl_nav.core.runtime import INFERENCE
 from gnn_rl_nav.core.scan_memory import ScanMemorySettings
 from gnn_rl_nav.core.settings import (
@@ -33,7 +43,7 @@ from gnn_rl_nav.ros.params import ParamSpec
 _NAV = NavigatorSettings()
 _MEM = ScanMemorySettings()
 _FLEET = FleetFilterSettings()
-ROBOT_MODEL_CHOICES = (*ROBOT_MODELS, CUSTOM_MODEL)
+ROBOT_MODEL_CHOICES = (AUTO_MODEL, *ROBOT_MODELS, CUSTOM_MODEL)
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('method', _NAV.method, 'pipeline variant', choices=METHODS),
     ParamSpec('policy', '', "policy file; '' = the shipped one for the method"),
@@ -59,8 +69,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               '(Eq. 12) [m], > 0', 0.0, 2.0),
     ParamSpec('refine_solver', _NAV.refine_solver, 'refinement backend', choices=REFINE_SOLVERS),
     ParamSpec('robot_model', DEFAULT_MODEL,
-              'the robot: sets the hard speed limits and the radius (custom: robot_radius, '
-              'max_lin_vel and max_ang_vel as given); read-only while running',
+              'the robot: sets the hard speed limits and the radius (auto: $TURTLEBOT3_MODEL, '
+              'burger where it is unset; custom: robot_radius, max_lin_vel and max_ang_vel as '
+              'given); read-only while running',
               choices=ROBOT_MODEL_CHOICES),
     ParamSpec('max_lin_vel', 0.0,
               "largest forward speed [m/s]; 0 = the robot model's, never above it", 0.0, 2.0),
@@ -195,16 +206,20 @@ def _positive(name: str, value: float, unit: str) -> float:
     return value
 
 
-def robot_limits(values: dict) -> tuple[str, RobotSpec, float, float]:
+def robot_limits(values: dict, env=None) -> tuple[str, RobotSpec, float, float]:
     """
     Return the robot model's hard limits and the speed limits the follower uses.
 
+    :param env: the environment ``robot_model: auto`` reads (default ``os.environ``).
     :return: (model name, hard :class:`RobotSpec` (radius = the radius used), max_lin_vel
-        [m/s], max_ang_vel [rad/s]).
-    :raises ValueError: a speed above the model's, a radius below it, an unknown model, or a
-        ``custom`` model without its three numbers.
+        [m/s], max_ang_vel [rad/s]); under ``auto`` the name says where it came from, e.g.
+        ``'waffle_pi (TURTLEBOT3_MODEL)'``.
+    :raises ValueError: a speed above the model's, a radius below it, an unknown model (or
+        ``TURTLEBOT3_MODEL`` under ``auto``), or a ``custom`` model without its three numbers.
     """
-    model = values['robot_model']
+    model, source = values['robot_model'], ''
+    if model == AUTO_MODEL:
+        model, source = model_from_env(os.environ if env is None else env)
     lin, ang, radius = (float(values[k]) for k in ('max_lin_vel', 'max_ang_vel', 'robot_radius'))
     if model == CUSTOM_MODEL:
         hard = RobotSpec(radius=_positive('robot_radius (robot_model custom)', radius, 'm'),
@@ -213,13 +228,14 @@ def robot_limits(values: dict) -> tuple[str, RobotSpec, float, float]:
                                                'rad/s'))
         return model, hard, hard.max_lin_vel, hard.max_ang_vel
     spec = robot_spec(model)
+    label = f'{model} ({source})' if source else model
     for name, value, limit, unit in (('max_lin_vel', lin, spec.max_lin_vel, 'm/s'),
                                      ('max_ang_vel', ang, spec.max_ang_vel, 'rad/s')):
         if not (math.isfinite(value) and value >= 0):
             raise ValueError(f"{name} must be >= 0 [{unit}] (0 = the model's), got {value}")
         if value > limit:
             raise ValueError(f'{name} {value:g} {unit} is above the {model} limit {limit:g} '
-                             f'{unit} (robot_model {model}; use robot_model custom for other '
+                             f'{unit} (robot_model {label}; use robot_model custom for other '
                              'hardware)')
     if not (math.isfinite(radius) and radius >= 0):
         raise ValueError(f"robot_radius must be >= 0 [m] (0 = the model's), got {radius}")
@@ -228,7 +244,7 @@ def robot_limits(values: dict) -> tuple[str, RobotSpec, float, float]:
                          f'{spec.radius:g} m')
     hard = RobotSpec(radius=radius or spec.radius, max_lin_vel=spec.max_lin_vel,
                      max_ang_vel=spec.max_ang_vel)
-    return model, hard, lin or spec.max_lin_vel, ang or spec.max_ang_vel
+    return label, hard, lin or spec.max_lin_vel, ang or spec.max_ang_vel
 
 
 def settings_from_values(values: dict, default_name: str) -> NodeSettings:
