@@ -102,3 +102,23 @@ def test_follower__waffle_limits_and_bad_settings():
     assert abs(w) <= 1.82 + 1e-6 and w == pytest.approx(math.copysign(1.82, w))
     with pytest.raises(ValueError, match='max_lin_vel'):
         FollowerSettings(max_lin_vel=-1.0)
+
+
+def test_apf__goal_factor_fades_the_push_near_the_goal_only():
+    # a neighbour parked 0.35 m beside the goal: without the factor it pushes the path's end off
+    nbr = torch.tensor([[[1.0, 0.35]]])
+    mask = torch.ones(1, 1, dtype=torch.bool)
+    path = torch.tensor([[[0.2, 0.0], [0.4, 0.0], [0.6, 0.0], [0.8, 0.0], [1.0, 0.0]]])
+    k = torch.tensor([0.01])
+    goal = torch.tensor([[1.0, 0.0]])
+    plain = apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0)
+    faded = apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0, goal=goal, goal_radius=0.6)
+    assert plain[0, -1, 1] < -0.01  # pushed off the goal
+    assert torch.equal(faded[0, -1], path[0, -1])  # on the goal: no push
+    # (rho / R)^2 in between, untouched beyond R
+    rho = torch.linalg.vector_norm(path - goal[:, None], dim=-1)
+    factor = (rho / 0.6).clamp(max=1.0).square()
+    assert torch.allclose(faded - path, (plain - path) * factor[..., None], atol=1e-7)
+    assert torch.equal(faded[0, :2], plain[0, :2])  # 0.6 m and more from the goal
+    assert torch.equal(apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0, goal=goal),
+                       plain)  # goal_radius 0: the paper's APF

@@ -78,6 +78,15 @@ def test_apf_and_follower__numpy_is_the_torch_code():
         turned = rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3, tangential)
         assert np.abs(turned - ours).max() > 1e-3  # the term moved something
         _close(turned, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, tangential))
+    # the goal factor (apf_goal_radius): goals at the path points' scale, some on a point
+    goal = (path[:, -1] + g.uniform(-0.3, 0.3, (128, 2))).astype(np.float32)
+    goal[:8] = path[:8, 2]
+    faded = rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3, 0.5, goal, 0.6)
+    assert np.abs(faded - rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3, 0.5)).max() \
+        > 1e-3  # the factor moved something
+    np.testing.assert_array_equal(faded[:8, 2], path[:8, 2])  # a point on its goal stays
+    _close(faded, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, 0.5,
+                                torch.from_numpy(goal), 0.6))
     for settings in (FollowerSettings(), FollowerSettings.waffle()):
         for p in (path, ours, path[:, :1] * 0.1, np.zeros_like(path)):
             _close(rt.follow(p, settings), follower.follow(torch.from_numpy(p), settings))

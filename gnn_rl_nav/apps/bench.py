@@ -146,7 +146,7 @@ def _needs_refinement(navigator, obs) -> bool:
     decoded = navigator.policy.decode(raw)
     points, mask, margin = navigator.obstacles(obs)
     path = apply_apf(decoded['path'], points, mask, navigator.k_rep(decoded['k_rep']), s.r_safe,
-                     margin, s.apf_max_shift, s.apf_tangential)
+                     margin, s.apf_max_shift, s.apf_tangential, obs.goal, s.apf_goal_radius)
     a, b = path_segments(path)
     d = point_segment_distance(points, a, b) - margin[:, None, :]  # (1, n, M)
     d = d.masked_fill(~mask[:, None, :], math.inf)

@@ -18,6 +18,14 @@ gets ``tangential`` times its clockwise perpendicular ``(f_y, -f_x)`` before the
 obstacle straight ahead pushes the path back and to the left. Every robot turns the same way,
 which breaks the symmetric standoffs of crowds (two robots head-on pass each other, neither
 waits for the other) the way the tangential term of the classic APF baseline does.
+
+Added term (not in the paper), off with ``goal_radius = 0``: the displacement of a point
+``rho_g`` from the goal is scaled by ``min(1, rho_g / goal_radius)^2``, the goal-distance factor
+of Ge and Cui's repulsive potential for "goals non-reachable with obstacles nearby" (GNRON;
+Robotics and Autonomous Systems 2000). Without it a neighbour parked beside a robot's goal
+pushes the path's end off the goal for ever, and with the clockwise term the robot circles that
+neighbour until it times out. Near its goal the path is left to the refinement, which keeps
+``d_safe`` from every point whatever the APF did.
 """
 
 from __future__ import annotations
@@ -66,15 +74,23 @@ def apply_apf(
     margin: torch.Tensor | None = None,
     max_shift: float = 0.3,
     tangential: float = 0.0,
+    goal: torch.Tensor | None = None,
+    goal_radius: float = 0.0,
 ) -> torch.Tensor:
     """
     Adjust the path by the APF: ``q + clip(f + tangential (f_y, -f_x), max_shift)``, f = sum f_rep.
 
     :param max_shift: [m] cap on the displacement of each point.
     :param tangential: [-] weight of the clockwise perpendicular of the displacement (module doc).
+    :param goal: (B, 2) robot-frame goal [m], for ``goal_radius``.
+    :param goal_radius: [m] > 0: ``f`` of a point within this of the goal is scaled by
+        ``(rho_g / goal_radius)^2`` (module doc); 0 or no goal: off.
     :return: (B, n, 2) adjusted path [m].
     """
     shift = repulsion(path, obstacles, mask, k_rep, r_safe, margin)
+    if goal_radius > 0.0 and goal is not None:
+        rho = torch.linalg.vector_norm(path - goal[:, None, :], dim=-1, keepdim=True)
+        shift = shift * (rho / goal_radius).clamp(max=1.0).square()
     if tangential:
         shift = shift + tangential * torch.stack((shift[..., 1], -shift[..., 0]), dim=-1)
     norm = torch.linalg.vector_norm(shift, dim=-1, keepdim=True)

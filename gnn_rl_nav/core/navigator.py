@@ -140,7 +140,7 @@ class Navigator:
         if s.method != 'gnn-rl':
             points, mask, margin = self.obstacles(obs)
             path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
-                             s.apf_tangential)
+                             s.apf_tangential, obs.goal, s.apf_goal_radius)
             if s.method == 'gnn-rl-apf-lagrangian':
                 if warm_start is not None and (warm_start.shape != path.shape
                                                or not bool(torch.isfinite(warm_start).all())):

@@ -206,9 +206,17 @@ def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.
 
 def apply_apf(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
               r_safe: float, margin: np.ndarray | None = None,
-              max_shift: float = 0.3, tangential: float = 0.0) -> np.ndarray:
-    """Move the path by the APF and its clockwise term, each shift capped at ``max_shift`` [m]."""
+              max_shift: float = 0.3, tangential: float = 0.0, goal: np.ndarray | None = None,
+              goal_radius: float = 0.0) -> np.ndarray:
+    """
+    Move the path by the APF, its goal factor and clockwise term; shifts capped at ``max_shift``.
+
+    As :func:`gnn_rl_nav.core.apf.apply_apf` (``goal``: (B, 2) robot frame [m]).
+    """
     shift = repulsion(path, points, mask, k_rep, r_safe, margin)
+    if goal_radius > 0.0 and goal is not None:
+        rho = np.sqrt(np.square(path - goal[:, None, :]).sum(-1, keepdims=True))
+        shift = shift * np.square(np.minimum(rho / goal_radius, 1.0))
     if tangential:
         shift = shift + tangential * np.stack((shift[..., 1], -shift[..., 0]), axis=-1)
     norm = np.sqrt(np.square(shift).sum(-1, keepdims=True))
@@ -338,7 +346,7 @@ class OnnxNavigator:
         if s.method != 'gnn-rl':
             points, mask, margin = obstacles(obs, self.policy.config.obs, s.robot_radius)
             path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
-                             s.apf_tangential)
+                             s.apf_tangential, obs.goal, s.apf_goal_radius)
             if s.method == 'gnn-rl-apf-lagrangian':
                 path, feasible = self.refine(path, points, mask, margin)
                 status[~feasible & (status == _OK)] = _REFINE_FAILED_STOP

@@ -80,6 +80,8 @@ class NavigatorSettings:
     goal_tolerance: float = GOAL_TOLERANCE  # [m] arrival radius
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
     apf_tangential: float = 0.5  # [-] clockwise term of the APF (core/apf.py; not in the paper)
+    # [m] the APF fades within this of the goal (core/apf.py, after Ge and Cui; not in the paper)
+    apf_goal_radius: float = 0.0
     # a stalled robot with a remembered wall across its way detours round it (core/detour.py;
     # not in the paper)
     detour: bool = True
@@ -98,7 +100,8 @@ class NavigatorSettings:
                   ('robot_radius', self.robot_radius > 0, '> 0 [m]'),
                   ('goal_tolerance', self.goal_tolerance > 0, '> 0 [m]'),
                   ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'),
-                  ('apf_tangential', 0 <= self.apf_tangential <= 2, 'in [0, 2] [-]'))
+                  ('apf_tangential', 0 <= self.apf_tangential <= 2, 'in [0, 2] [-]'),
+                  ('apf_goal_radius', 0 <= self.apf_goal_radius <= 5, 'in [0, 5] [m]'))
         for name, ok, need in checks:
             if not ok:
                 raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')

@@ -219,8 +219,8 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
 
 
 # Result fields of the navigator's defaults that a pipeline row ran with (core/detour.py, the
-# APF's clockwise term): the arena's and reproduce's row caches compare them.
-PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential')
+# APF's clockwise term and goal factor): the arena's and reproduce's row caches compare them.
+PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius')
 
 
 def pipeline_defaults(policy_file) -> dict:

@@ -61,6 +61,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('apf_tangential', _NAV.apf_tangential,
               'clockwise term of the APF, times the repulsion (not in the paper; every robot '
               'turns the same way around what is ahead) [-]', 0.0, 2.0),
+    ParamSpec('apf_goal_radius', _NAV.apf_goal_radius,
+              'the APF fades within this distance of the goal, by (distance / this)^2, so a '
+              'neighbour parked beside the goal does not push the path off it (after Ge and '
+              'Cui; not in the paper); 0 = off [m]', 0.0, 5.0),
     ParamSpec('detour', _NAV.detour,
               'a robot that stalls with a remembered wall across its way detours round it '
               '(a planned way through the cells it has not seen blocked; not in the paper)'),
@@ -260,7 +264,8 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     nav = NavigatorSettings(
         method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
         r_safe=values['r_safe'], d_safe=values['d_safe'],
-        apf_tangential=values['apf_tangential'], detour=values['detour'],
+        apf_tangential=values['apf_tangential'], apf_goal_radius=values['apf_goal_radius'],
+        detour=values['detour'],
         refine_solver=values['refine_solver'], robot_radius=robot.radius,
         goal_tolerance=values['goal_tolerance'], follower=follower)
     rate = _positive('control_rate_hz', values['control_rate_hz'], 'Hz')
