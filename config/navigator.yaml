@@ -13,7 +13,7 @@
     k_rep: 1.0                        # [-] factor (scale) or [m^3] coefficient (fixed)
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
     apf_tangential: 0.5               # [-] clockwise APF term (not in the paper), 0 = off (the paper's APF)
-    apf_goal_radius: 0.0              # [m] the APF fades within this of the goal (not in the paper), 0 = off
+    apf_goal_radius: 0.6              # [m] the APF fades within this of the goal (not in the paper), 0 = off
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
     d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
     refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual

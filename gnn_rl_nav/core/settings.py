@@ -81,7 +81,7 @@ class NavigatorSettings:
     apf_max_shift: float = 0.3  # [m] cap on the APF displacement of one path point
     apf_tangential: float = 0.5  # [-] clockwise term of the APF (core/apf.py; not in the paper)
     # [m] the APF fades within this of the goal (core/apf.py, after Ge and Cui; not in the paper)
-    apf_goal_radius: float = 0.0
+    apf_goal_radius: float = 0.6
     # a stalled robot with a remembered wall across its way detours round it (core/detour.py;
     # not in the paper)
     detour: bool = True
