@@ -6,7 +6,13 @@ import pytest
 import torch
 
 from gnn_rl_nav.core.apf import apply_apf, repulsion
-from gnn_rl_nav.core.follower import follow, FollowerSettings, lookahead_point
+from gnn_rl_nav.core.follower import (
+    chord_clearance,
+    follow,
+    FollowerSettings,
+    lookahead_point,
+    pursued_point,
+)
 from gnn_rl_nav.core.robot import BURGER
 
 
@@ -122,3 +128,46 @@ def test_apf__goal_factor_fades_the_push_near_the_goal_only():
     assert torch.equal(faded[0, :2], plain[0, :2])  # 0.6 m and more from the goal
     assert torch.equal(apply_apf(path, nbr, mask, k, 0.5, max_shift=1.0, goal=goal),
                        plain)  # goal_radius 0: the paper's APF
+
+
+def test_follower__longer_lookahead_only_where_its_chord_keeps_the_clearance():
+    # A path that bends left round a point: the 0.8 m chord cuts the bend.
+    path = torch.tensor([[[0.25, 0.0], [0.5, 0.05], [0.7, 0.2], [0.85, 0.4], [0.95, 0.6]]] * 3)
+    s = FollowerSettings(max_lookahead=0.8)
+    assert s.lookaheads() == pytest.approx([0.8, 0.6333, 0.4667], abs=1e-4)
+    points = torch.tensor([[[9.0, 9.0]], [[0.55, 0.3]], [[0.3, 0.12]]])  # far / in the bend / near
+    mask = torch.ones(3, 1, dtype=torch.bool)
+    required = torch.full((3, 1), 0.2)
+    base, _ = lookahead_point(path, 0.3)
+    farthest, _ = lookahead_point(path, 0.8)
+    target, total = pursued_point(path, s, (points, mask, required))
+    assert torch.allclose(target[0], farthest[0])  # nothing near: the farthest point
+    assert not torch.allclose(target[1], farthest[1])  # the 0.8 m chord would pass 0.55, 0.3
+    assert float(chord_clearance(target[1:2], points[1:2], mask[1:2], required[1:2])) >= 0.0
+    assert torch.allclose(target[2], base[2])  # no chord is clear: the 0.3 m point, as before
+    # the speed still scales with the path's length against lookahead (the policy's slow-down)
+    assert total.tolist() == pytest.approx([1.2286] * 3, abs=1e-3)
+    short = torch.tensor([[[0.03 * i, 0.0] for i in range(1, 6)]])
+    none = (torch.zeros(1, 0, 2), torch.zeros(1, 0, dtype=torch.bool), torch.zeros(1, 0))
+    assert follow(short, s, none)[0, 0].item() == pytest.approx(BURGER.max_lin_vel * 0.5, rel=1e-5)
+    # masked points do not count; off (max_lookahead = lookahead) or no obstacles: as before
+    assert torch.allclose(pursued_point(path, s, (points, torch.zeros_like(mask), required))[0],
+                          farthest)
+    assert torch.allclose(pursued_point(path, FollowerSettings(max_lookahead=0.3),
+                                        (points, mask, required))[0],
+                          base)
+    assert torch.allclose(pursued_point(path, s)[0], base)
+    with pytest.raises(ValueError, match='max_lookahead'):
+        FollowerSettings(max_lookahead=0.2)
+
+
+def test_follower__longer_lookahead_applies_behind_the_refinement_only():
+    from gnn_rl_nav.core.settings import NavigatorSettings
+
+    assert NavigatorSettings().chord_lookahead  # the default method
+    assert NavigatorSettings().max_lookahead == FollowerSettings().max_lookahead
+    for method in ('gnn-rl', 'gnn-rl-apf'):  # no verified clearance to keep: as before
+        assert not NavigatorSettings(method=method).chord_lookahead
+        assert NavigatorSettings(method=method).max_lookahead is None
+    off = NavigatorSettings(follower=FollowerSettings(max_lookahead=0.3))
+    assert not off.chord_lookahead and off.max_lookahead == 0.3

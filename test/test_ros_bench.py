@@ -15,5 +15,7 @@ def test_bench_latency__measures_scan_to_cmd_latency_with_ten_neighbours(untrain
     assert result['answered'] >= 10 and result['unanswered'] <= 1
     assert result['neighbours_heard'] == 10
     assert 0 < result['latency_p50_ms'] <= result['latency_p99_ms'] < 200.0
+    # the middleware's reception time is real (not 0) and comes before this bench's callback
+    assert result['latency_p50_ms'] <= result['callback_latency_p50_ms'] + 1.0
     assert result['ticks'] >= 25 and result['overruns'] >= 0
     assert result['states'] != ['idle']

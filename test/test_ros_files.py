@@ -41,6 +41,7 @@ def test_navigator_yaml__values_build_valid_settings():
     assert settings.robot_name == 'tb3_0'
     assert settings.control_rate_hz == 10.0
     assert settings.cmd_vel_stamped is True
+    assert settings.navigator.follower.max_lookahead == 0.8  # the yaml's value reaches the core
 
 
 def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_units():
@@ -66,6 +67,7 @@ def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_
     ({'sensor_timeout_s': 0.0}, 'sensor_timeout_s'),
     ({'initial_pose': [0.0, 1.0]}, 'initial_pose'),
     ({'comm_radius': 0.0}, 'comm_radius'),
+    ({'max_lookahead': 0.2}, 'max_lookahead'),  # below the follower's 0.3 m lookahead
 ])
 def test_settings_from_values__refuses_bad_values_naming_them(change, match):
     values = {**_yaml_parameters(), **change}

@@ -87,9 +87,20 @@ def test_apf_and_follower__numpy_is_the_torch_code():
     np.testing.assert_array_equal(faded[:8, 2], path[:8, 2])  # a point on its goal stays
     _close(faded, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, 0.5,
                                 torch.from_numpy(goal), 0.6))
-    for settings in (FollowerSettings(), FollowerSettings.waffle()):
+    short, longer = FollowerSettings(max_lookahead=0.3), FollowerSettings(max_lookahead=0.8)
+    for settings in (short, longer, FollowerSettings.waffle()):
         for p in (path, ours, path[:, :1] * 0.1, np.zeros_like(path)):
             _close(rt.follow(p, settings), follower.follow(torch.from_numpy(p), settings))
+    # the longer lookahead's chord check (max_lookahead): the same choice on both sides
+    required = margin + 0.2
+    sparse = mask.copy()
+    sparse[:64, :SPEC.beams] = False  # half the rows see only their neighbours: clear chords
+    chords = (points, sparse, required)
+    t_chords = (t[1], torch.from_numpy(sparse), torch.from_numpy(required))
+    for p in (path, ours):
+        got = rt.follow(p, longer, chords)
+        _close(got, follower.follow(torch.from_numpy(p), longer, t_chords))
+        assert np.abs(got - rt.follow(p, short, chords)).max() > 1e-3  # it chose a farther point
 
 
 @pytest.mark.parametrize('method, solver', [('gnn-rl', 'sqp'), ('gnn-rl-apf', 'sqp'),
@@ -100,8 +111,11 @@ def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, meth
     # d_safe 0.3 m: the refinement has work in many of these rows, not only near obstacles
     # The clockwise APF term on the APF-only variant (with it on, these 30 steps need no
     # refinement, and the refined variant's case would prove nothing).
+    # The follower's longer lookahead off (max_lookahead 0.3): with it these episodes' 30 steps
+    # need no refinement (the cluttered-scan cases below run the default follower).
     settings = NavigatorSettings(method=method, refine_solver=solver, d_safe=0.3,
-                                 apf_tangential=0.5 if method == 'gnn-rl-apf' else 0.0)
+                                 apf_tangential=0.5 if method == 'gnn-rl-apf' else 0.0,
+                                 follower=FollowerSettings(max_lookahead=0.3))
     torch_nav, onnx_nav = Navigator(policy, settings), rt.OnnxNavigator(onnx, settings)
     # Ipopt is capped at 10 iterations (not converged): float32 rounding in the APF stage moves
     # its answer (2e-5 here, 0.02 rad/s on another machine in one row); the others agree to

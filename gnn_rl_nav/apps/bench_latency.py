@@ -11,7 +11,12 @@ Latency of a scan = arrival here of the ``cmd_vel`` computed from it, minus the 
 was published: each tick's status names the newest scan it used (``scan_stamp``) and the header
 stamp of the command it sent (``stamp``), so the first tick that used a scan identifies its
 command. This is scan-in -> cmd_vel-out over DDS, including any wait behind a tick already
-running. Tick compute times and overruns come from the status.
+running. "Arrival" is the command's reception by this process's DDS reader (the middleware's
+``received_timestamp``, system clock, against the system time just before the scan was
+published): ``latency_*``. The same measured when this process's executor runs the command's
+callback is ``callback_latency_*``; it adds this bench's own Python (its executor also serves the
+status, the timers and ten fleet publishers), which is not the navigator's. Tick compute times
+and overruns come from the status.
 
 ``python -m gnn_rl_nav.apps.bench_latency --seconds 20 [--policy FILE] [--json OUT]`` prints the
 result as JSON.
@@ -103,9 +108,11 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         lock = threading.Lock()
-        sent: dict[float, float] = {}  # scan stamp [s] -> publish time (monotonic) [s]
+        # scan stamp [s] -> publish time: (monotonic [s], system clock [ns])
+        sent: dict[float, tuple[float, int]] = {}
         first_cmd: dict[float, float] = {}  # scan stamp -> stamp of the first command using it
-        cmd_arrival: dict[float, float] = {}  # command stamp -> arrival (monotonic) [s]
+        # command stamp -> (callback time (monotonic) [s], DDS reception (system clock) [ns])
+        cmd_arrival: dict[float, tuple[float, int]] = {}
         statuses: list[tuple[float, dict]] = []
         measuring = threading.Event()
 
@@ -118,10 +125,11 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
                 if status.cmd is not None and scan in sent and scan not in first_cmd:
                     first_cmd[scan] = status.stamp
 
-        def on_cmd(msg):
+        def on_cmd(msg, info):
             now = time.monotonic()
             with lock:
-                cmd_arrival[round(conv.stamp_to_sec(msg.header.stamp), 9)] = now
+                cmd_arrival[round(conv.stamp_to_sec(msg.header.stamp), 9)] = (
+                    now, int(info['received_timestamp']))
 
         node.create_subscription(String, '/bench/navigator/status', on_status, 50)
         node.create_subscription(TwistStamped, '/bench/cmd_vel', on_cmd, 50)
@@ -152,7 +160,7 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
             stamp = round(conv.stamp_to_sec(msg.header.stamp), 9)
             with lock:
                 if measuring.is_set():
-                    sent[stamp] = time.monotonic()
+                    sent[stamp] = (time.monotonic(), time.time_ns())
             scan_pub.publish(msg)
 
         def publish_odom():
@@ -203,9 +211,9 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
             with lock:
                 after = statuses[-1][1]
                 window = [s for t, s in statuses if t >= t0]
-                latencies = [(cmd_arrival[first_cmd[k]] - sent[k]) * 1e3 for k in sent
-                             if first_cmd.get(k) in cmd_arrival]
-                lost = len(sent) - len(latencies)
+                answered = [(sent[k], cmd_arrival[first_cmd[k]]) for k in sent
+                            if first_cmd.get(k) in cmd_arrival]
+                lost = len(sent) - len(answered)
         finally:
             stop.set()
             spinner.join(timeout=5.0)
@@ -213,6 +221,8 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
             node.destroy_node()
             executor.shutdown()
             rclpy.try_shutdown(context=context)
+    latencies = [(cmd[1] - scan[1]) * 1e-6 for scan, cmd in answered]  # DDS reception [ms]
+    callback = [(cmd[0] - scan[0]) * 1e3 for scan, cmd in answered]  # this bench's callback
     tick_ms = [s.tick_ms for s in window if s.tick_ms is not None]
     core_ms = [s.core_ms for s in window if s.core_ms is not None]
     states = sorted({s.state for s in window})
@@ -221,6 +231,8 @@ def run(seconds: float = 20.0, neighbours: int = 10, policy: str | Path | None =
         'unanswered': lost,
         'latency_p50_ms': _percentile(latencies, 50), 'latency_p99_ms': _percentile(latencies, 99),
         'latency_max_ms': max(latencies) if latencies else None,
+        'callback_latency_p50_ms': _percentile(callback, 50),
+        'callback_latency_p99_ms': _percentile(callback, 99),
         'tick_ms_p50': _percentile(tick_ms, 50), 'tick_ms_p99': _percentile(tick_ms, 99),
         'tick_ms_max': max(tick_ms) if tick_ms else None,
         'core_ms_p50': _percentile(core_ms, 50), 'core_ms_p99': _percentile(core_ms, 99),

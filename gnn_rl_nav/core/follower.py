@@ -11,6 +11,8 @@ behind it. Batched over robots; never reverses.
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from gnn_rl_nav.core.settings import FollowerSettings  # noqa: F401 - defined there
@@ -40,9 +42,57 @@ def lookahead_point(path: torch.Tensor, lookahead: float) -> tuple[torch.Tensor,
     return start + t[:, None] * direction, total
 
 
-def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings()) -> torch.Tensor:
-    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+def chord_clearance(target: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
+                    required: torch.Tensor) -> torch.Tensor:
+    """
+    Smallest clearance slack of the chord origin -> ``target`` (B, 2) [m].
+
+    ``min_m (distance of point m to the segment - required_m)`` over the real points (``mask``),
+    +inf without any; ``points`` (B, M, 2) [m], ``required`` (B, M) [m].
+    """
+    if points.shape[1] == 0:
+        return torch.full(target.shape[:1], math.inf, dtype=target.dtype)
+    len2 = (target * target).sum(-1, keepdim=True).clamp_min(1e-12)  # (B, 1)
+    t = ((points * target[:, None, :]).sum(-1) / len2).clamp(0.0, 1.0)  # (B, M)
+    gap = torch.linalg.vector_norm(points - t[..., None] * target[:, None, :], dim=-1) - required
+    return torch.where(mask, gap, torch.full_like(gap, math.inf)).amin(-1)
+
+
+def pursued_point(path: torch.Tensor, settings: FollowerSettings,
+                  obstacles: tuple | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """
+    Return the point the follower steers at (B, 2) [m] and the path's length (B,) [m].
+
+    The point at ``lookahead`` along the path; with ``max_lookahead`` longer and ``obstacles``
+    = (points (B, M, 2), mask (B, M), required clearance (B, M)) given, the farthest of
+    :meth:`FollowerSettings.lookaheads` whose straight chord from the robot keeps the required
+    clearance from every point (a robot steering straight at it stays as clear as the path
+    must; pure pursuit at 0.3 m follows every tick's bend of the path, a wiggle the chord
+    smooths out).
+    """
     target, total = lookahead_point(path, settings.lookahead)
+    longer = settings.lookaheads()
+    if not longer or obstacles is None:
+        return target, total
+    points, mask, required = obstacles
+    chosen = torch.zeros_like(total, dtype=torch.bool)
+    for ahead in longer:  # farthest first: the first clear one of a row wins
+        candidate, _ = lookahead_point(path, ahead)
+        take = ~chosen & (chord_clearance(candidate, points, mask, required) >= 0.0)
+        target = torch.where(take[:, None], candidate, target)
+        chosen |= take
+    return target, total
+
+
+def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
+           obstacles: tuple | None = None) -> torch.Tensor:
+    """
+    (B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s]).
+
+    :param obstacles: (points, mask, required clearance) for :func:`pursued_point`'s longer
+        lookahead; None: the point at ``lookahead``.
+    """
+    target, total = pursued_point(path, settings, obstacles)
     alpha = torch.atan2(target[:, 1], target[:, 0])
     alpha = torch.where(total > 1e-6, alpha, torch.zeros_like(alpha))
     w = (settings.k_heading * alpha).clamp(-settings.max_ang_vel, settings.max_ang_vel)

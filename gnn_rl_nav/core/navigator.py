@@ -149,7 +149,10 @@ class Navigator:
                 path = result.path
                 failed = ~result.feasible
                 status[failed & (status == OK)] = REFINE_FAILED_STOP
-        cmd = follow(path, s.follower)
+        chords = None
+        if s.chord_lookahead:  # the follower's longer lookahead keeps d_safe too
+            chords = (points.to(path.dtype), mask, (margin + s.d_safe).to(path.dtype))
+        cmd = follow(path, s.follower, chords)
         stop = status == REFINE_FAILED_STOP
         cmd[stop, 0] = 0.0  # turn in place only: always collision-free for a disc robot
         reached = torch.linalg.vector_norm(obs.goal, dim=-1) < s.goal_tolerance

@@ -241,9 +241,39 @@ def lookahead_point(path: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.
     return pts[rows, idx] + t[:, None] * seg[rows, idx], total
 
 
-def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings()) -> np.ndarray:
-    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+def chord_clearance(target: np.ndarray, points: np.ndarray, mask: np.ndarray,
+                    required: np.ndarray) -> np.ndarray:
+    """Smallest slack (B,) [m] of the chord origin -> target (``core.follower``'s twin)."""
+    if points.shape[1] == 0:
+        return np.full(len(target), np.inf, dtype=target.dtype)
+    len2 = np.maximum((target * target).sum(-1, keepdims=True), 1e-12)
+    t = np.clip((points * target[:, None, :]).sum(-1) / len2, 0.0, 1.0)
+    diff = points - t[..., None] * target[:, None, :]
+    gap = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2) - required
+    return np.where(mask, gap, np.inf).min(-1)
+
+
+def pursued_point(path: np.ndarray, settings: FollowerSettings,
+                  obstacles: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Return the steered-at point (B, 2) and the path length (B,) [m] (core.follower's twin)."""
     target, total = lookahead_point(path, settings.lookahead)
+    longer = settings.lookaheads()
+    if not longer or obstacles is None:
+        return target, total
+    points, mask, required = obstacles
+    chosen = np.zeros(len(total), dtype=bool)
+    for ahead in longer:  # farthest first: the first clear one of a row wins
+        candidate, _ = lookahead_point(path, ahead)
+        take = ~chosen & (chord_clearance(candidate, points, mask, required) >= 0.0)
+        target = np.where(take[:, None], candidate, target)
+        chosen |= take
+    return target, total
+
+
+def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
+           obstacles: tuple | None = None) -> np.ndarray:
+    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+    target, total = pursued_point(path, settings, obstacles)
     alpha = np.arctan2(target[:, 1], target[:, 0])
     alpha = np.where(total > 1e-6, alpha, 0.0).astype(path.dtype)
     w = np.clip(settings.k_heading * alpha, -settings.max_ang_vel, settings.max_ang_vel)
@@ -350,7 +380,10 @@ class OnnxNavigator:
             if s.method == 'gnn-rl-apf-lagrangian':
                 path, feasible = self.refine(path, points, mask, margin)
                 status[~feasible & (status == _OK)] = _REFINE_FAILED_STOP
-        cmd = follow(path, s.follower)
+        chords = None
+        if s.chord_lookahead:  # the follower's longer lookahead keeps d_safe too
+            chords = (points.astype(path.dtype), mask, (margin + s.d_safe).astype(path.dtype))
+        cmd = follow(path, s.follower, chords)
         cmd[status == _REFINE_FAILED_STOP, 0] = 0.0  # turn in place only
         goal_distance = np.sqrt(np.square(obs.goal).sum(-1))
         status[(goal_distance < s.goal_tolerance) & (status == _OK)] = _AT_GOAL

@@ -26,14 +26,32 @@ from gnn_rl_nav.core.robot import BURGER, DECISION_TEXT, DecisionStatus, GOAL_TO
 class FollowerSettings:
     max_lin_vel: float = BURGER.max_lin_vel  # [m/s]
     max_ang_vel: float = BURGER.max_ang_vel  # [rad/s]
-    lookahead: float = 0.3  # [m] arc length of the pursued point
+    lookahead: float = 0.3  # [m] arc length of the pursued point; shorter paths slow the robot
     k_heading: float = 3.0  # [1/s] heading gain
+    # [m] pursue up to this far along the path where the straight chord to that point keeps
+    # the path's clearance (d_safe) from every obstacle point (not in the paper); = lookahead: off
+    max_lookahead: float = 0.8
+    lookahead_steps: int = 3  # candidates between lookahead and max_lookahead (farthest first)
 
     def __post_init__(self) -> None:
-        for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading'):
+        for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading', 'max_lookahead'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
                 raise ValueError(f'follower {name} must be > 0, got {value}')
+        if self.max_lookahead < self.lookahead:
+            raise ValueError(f'follower max_lookahead ({self.max_lookahead} m) must be >= '
+                             f'lookahead ({self.lookahead} m)')
+        if not (isinstance(self.lookahead_steps, int) and self.lookahead_steps >= 1):
+            raise ValueError(f'follower lookahead_steps must be an int >= 1, got '
+                             f'{self.lookahead_steps}')
+
+    def lookaheads(self) -> list[float]:
+        """Return the longer pursuit distances tried, farthest first [m] (empty: off)."""
+        if self.max_lookahead <= self.lookahead:
+            return []
+        k = self.lookahead_steps
+        step = (self.max_lookahead - self.lookahead) / k
+        return [self.max_lookahead - i * step for i in range(k)]
 
     @classmethod
     def burger(cls) -> 'FollowerSettings':
@@ -107,6 +125,23 @@ class NavigatorSettings:
                 raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')
         if not isinstance(self.detour, bool):
             raise ValueError(f'detour must be true or false, got {self.detour!r}')
+
+    @property
+    def chord_lookahead(self) -> bool:
+        """
+        Whether the follower's longer lookahead (``follower.max_lookahead``) applies.
+
+        Only behind the refinement: its chord check keeps the refined path's clearance, and a
+        path without it (``gnn-rl``, ``gnn-rl-apf``) has no verified clearance to keep; there the
+        policy's bends are its avoidance (measured: the paper's protocols lost 1-5 points of
+        success on ``gnn-rl-apf`` with it, none on the refined variant).
+        """
+        return self.method == 'gnn-rl-apf-lagrangian' and bool(self.follower.lookaheads())
+
+    @property
+    def max_lookahead(self) -> float | None:
+        """The follower's longest lookahead [m] where it applies, else None (a row field)."""
+        return self.follower.max_lookahead if self.method == 'gnn-rl-apf-lagrangian' else None
 
     def with_changes(self, **changes) -> 'NavigatorSettings':
         """Return a validated copy with some fields changed (ValueError leaves self as is)."""

@@ -155,7 +155,7 @@ def _wanted(row: Row, args) -> dict:
         'policy_sha256': file_sha256(policy_file) if policy_file else None,
         'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian' else None,
         'arena_max_steps': args.max_steps,
-        **pipeline_defaults(policy_file),  # the detour and the APF they ran with
+        **pipeline_defaults(policy_file, row.method),  # the detour, APF, follower
         'realism': {'profile': row.profile, **load_realism(row.profile).as_dict()},
     }
 

@@ -219,15 +219,21 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
 
 
 # Result fields of the navigator's defaults that a pipeline row ran with (core/detour.py, the
-# APF's clockwise term and goal factor): the arena's and reproduce's row caches compare them.
-PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius')
+# APF's clockwise term and goal factor, the follower's longer lookahead): the arena's and
+# reproduce's row caches compare them.
+PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius', 'max_lookahead')
 
 
-def pipeline_defaults(policy_file) -> dict:
-    """Default navigator fields a row with ``policy_file`` runs with (None: a baseline)."""
-    from gnn_rl_nav.core.settings import NavigatorSettings
+def pipeline_defaults(policy_file, method: str = 'gnn-rl-apf-lagrangian') -> dict:
+    """
+    Default navigator fields a row of ``method`` with ``policy_file`` runs with.
 
-    defaults = NavigatorSettings()
+    All None for a baseline (no policy file); ``max_lookahead`` None for the variants without
+    the refinement (it does not apply to them).
+    """
+    from gnn_rl_nav.core.settings import METHODS, NavigatorSettings
+
+    defaults = NavigatorSettings(method=method if method in METHODS else METHODS[-1])
     return {k: getattr(defaults, k) if policy_file else None for k in PIPELINE_DEFAULT_FIELDS}
 
 

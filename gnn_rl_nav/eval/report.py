@@ -390,7 +390,7 @@ def run_row(row: Row, args, cache: Path) -> None:
             'policy_sha256': file_sha256(policy_file) if policy_file else None,
             'refine_solver': args.refine_solver if row.method == 'gnn-rl-apf-lagrangian'
             else None, 'quick': bool(args.quick),
-            **pipeline_defaults(policy_file),  # the detour and the APF they ran with
+            **pipeline_defaults(policy_file, row.method),  # the detour, APF, follower
             'realism': {'profile': 'ideal', **load_realism('ideal').as_dict()}}
     json_path = args.results_dir / f'{row.key}.json'
     figure = (row.scenario, row.robots, row.method) in FIGURE_ROWS and not args.no_figures

@@ -65,6 +65,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'the APF fades within this distance of the goal, by (distance / this)^2, so a '
               'neighbour parked beside the goal does not push the path off it (after Ge and '
               'Cui; not in the paper); 0 = off [m]', 0.0, 5.0),
+    ParamSpec('max_lookahead', _NAV.follower.max_lookahead,
+              'the follower steers at the point this far along the path where the straight '
+              'line to it keeps d_safe from every scan point and neighbour (else nearer, down '
+              'to 0.3 m; gnn-rl-apf-lagrangian only; not in the paper); 0.3 = off [m]', 0.3, 2.0),
     ParamSpec('detour', _NAV.detour,
               'a robot that stalls with a remembered wall across its way detours round it '
               '(a planned way through the cells it has not seen blocked; not in the paper)'),
@@ -260,7 +264,8 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     :raises ValueError: saying which value is wrong and why.
     """
     model, robot, lin, ang = robot_limits(values)
-    follower = FollowerSettings(max_lin_vel=lin, max_ang_vel=ang)
+    follower = FollowerSettings(max_lin_vel=lin, max_ang_vel=ang,
+                                max_lookahead=float(values['max_lookahead']))
     nav = NavigatorSettings(
         method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
         r_safe=values['r_safe'], d_safe=values['d_safe'],
