@@ -243,14 +243,39 @@ def lookahead_point(path: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.
 
 def chord_clearance(target: np.ndarray, points: np.ndarray, mask: np.ndarray,
                     required: np.ndarray) -> np.ndarray:
-    """Smallest slack (B,) [m] of the chord origin -> target (``core.follower``'s twin)."""
+    """
+    Smallest slack [m] of the chords origin -> target (``core.follower``'s twin).
+
+    ``target`` (B, 2) or (B, K, 2) (K candidates at once); returns (B,) or (B, K).
+    """
+    single = target.ndim == 2
+    tgt = target[:, None, :] if single else target  # (B, K, 2)
     if points.shape[1] == 0:
-        return np.full(len(target), np.inf, dtype=target.dtype)
-    len2 = np.maximum((target * target).sum(-1, keepdims=True), 1e-12)
-    t = np.clip((points * target[:, None, :]).sum(-1) / len2, 0.0, 1.0)
-    diff = points - t[..., None] * target[:, None, :]
-    gap = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2) - required
-    return np.where(mask, gap, np.inf).min(-1)
+        out = np.full(tgt.shape[:2], np.inf, dtype=target.dtype)
+        return out[:, 0] if single else out
+    tx, ty = tgt[..., 0:1], tgt[..., 1:2]  # (B, K, 1)
+    px, py = points[:, None, :, 0], points[:, None, :, 1]  # (B, 1, M)
+    len2 = np.maximum(tx * tx + ty * ty, 1e-12)
+    t = np.clip((px * tx + py * ty) / len2, 0.0, 1.0)  # (B, K, M)
+    dx, dy = px - t * tx, py - t * ty
+    gap = np.sqrt(dx * dx + dy * dy) - required[:, None, :]
+    out = np.where(mask[:, None, :], gap, np.inf).min(-1)
+    return out[:, 0] if single else out
+
+
+def _points_along(path: np.ndarray, lookaheads: list[float]) -> np.ndarray:
+    """Points (B, K, 2) at each arc length of ``lookaheads`` along origin->q1->...->qn."""
+    b, n = path.shape[:2]
+    pts = np.concatenate((np.zeros_like(path[:, :1]), path), axis=1)
+    seg = pts[:, 1:] - pts[:, :-1]
+    seg_len = np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2)
+    cum = np.cumsum(seg_len, axis=1)  # (B, n)
+    s = np.minimum(np.asarray(lookaheads, dtype=path.dtype)[None, :], cum[:, -1:])  # (B, K)
+    idx = np.minimum((cum[:, None, :] < s[..., None]).sum(-1), n - 1)  # (B, K)
+    rows = np.arange(b)[:, None]
+    before = np.where(idx > 0, cum[rows, np.maximum(idx - 1, 0)], 0.0).astype(path.dtype)
+    t = np.clip((s - before) / np.maximum(seg_len[rows, idx], 1e-9), 0.0, 1.0)
+    return pts[rows, idx] + t[..., None] * seg[rows, idx]
 
 
 def pursued_point(path: np.ndarray, settings: FollowerSettings,
@@ -261,13 +286,11 @@ def pursued_point(path: np.ndarray, settings: FollowerSettings,
     if not longer or obstacles is None:
         return target, total
     points, mask, required = obstacles
-    chosen = np.zeros(len(total), dtype=bool)
-    for ahead in longer:  # farthest first: the first clear one of a row wins
-        candidate, _ = lookahead_point(path, ahead)
-        take = ~chosen & (chord_clearance(candidate, points, mask, required) >= 0.0)
-        target = np.where(take[:, None], candidate, target)
-        chosen |= take
-    return target, total
+    candidates = _points_along(path, longer)  # (B, K, 2), farthest first
+    clear = chord_clearance(candidates, points, mask, required) >= 0.0  # (B, K)
+    first = clear.argmax(1)  # the farthest clear one of a row
+    chosen = candidates[np.arange(len(path)), first]
+    return np.where(clear.any(1)[:, None], chosen, target), total
 
 
 def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
