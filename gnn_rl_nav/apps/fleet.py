@@ -234,7 +234,11 @@ class FleetMonitor(Participant):
                     continue
                 type_name = infos[0].topic_type
                 offered = [offered_qos(i.qos_profile) for i in infos]
-                writer.add_topic(topic, type_name, offered)
+                # Under the writers' lock: adding a topic writes its schema and channel
+                # records into the MCAP stream, which the executor's thread is already
+                # writing the earlier topics' messages to (interleaved, the file was corrupt).
+                with self.lock:
+                    writer.add_topic(topic, type_name, offered)
                 sub = self.node.create_subscription(
                     message_class(type_name), topic,
                     lambda data, t=topic: self._on_raw(t, data), recording_qos(offered),
