@@ -225,72 +225,48 @@ def apply_apf(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.
 
 
 # -- follower (core/follower.py) -----------------------------------------------------------------
-def lookahead_point(path: np.ndarray, lookahead: float) -> tuple[np.ndarray, np.ndarray]:
-    """Point (B, 2) at arc length ``lookahead`` along origin->q1->...->qn, and the length (B,)."""
-    b, n = path.shape[:2]
-    pts = np.concatenate((np.zeros_like(path[:, :1]), path), axis=1)
-    seg = pts[:, 1:] - pts[:, :-1]
-    seg_len = np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2)
-    cum = np.cumsum(seg_len, axis=1)
-    total = cum[:, -1]
-    s = np.minimum(np.asarray(lookahead, dtype=path.dtype), total)
-    idx = np.minimum((cum < s[:, None]).sum(1), n - 1)  # searchsorted, side 'left'
-    rows = np.arange(b)
-    before = np.where(idx > 0, cum[rows, np.maximum(idx - 1, 0)], 0.0).astype(path.dtype)
-    t = np.clip((s - before) / np.maximum(seg_len[rows, idx], 1e-9), 0.0, 1.0)
-    return pts[rows, idx] + t[:, None] * seg[rows, idx], total
-
-
-def chord_clearance(target: np.ndarray, points: np.ndarray, mask: np.ndarray,
-                    required: np.ndarray) -> np.ndarray:
-    """
-    Smallest slack [m] of the chords origin -> target (``core.follower``'s twin).
-
-    ``target`` (B, 2) or (B, K, 2) (K candidates at once); returns (B,) or (B, K).
-    """
-    single = target.ndim == 2
-    tgt = target[:, None, :] if single else target  # (B, K, 2)
-    if points.shape[1] == 0:
-        out = np.full(tgt.shape[:2], np.inf, dtype=target.dtype)
-        return out[:, 0] if single else out
-    tx, ty = tgt[..., 0:1], tgt[..., 1:2]  # (B, K, 1)
-    px, py = points[:, None, :, 0], points[:, None, :, 1]  # (B, 1, M)
-    len2 = np.maximum(tx * tx + ty * ty, 1e-12)
-    t = np.clip((px * tx + py * ty) / len2, 0.0, 1.0)  # (B, K, M)
-    dx, dy = px - t * tx, py - t * ty
-    gap = np.sqrt(dx * dx + dy * dy) - required[:, None, :]
-    out = np.where(mask[:, None, :], gap, np.inf).min(-1)
-    return out[:, 0] if single else out
-
-
-def _points_along(path: np.ndarray, lookaheads: list[float]) -> np.ndarray:
-    """Points (B, K, 2) at each arc length of ``lookaheads`` along origin->q1->...->qn."""
+def points_along(path: np.ndarray, lookaheads: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Return the points (B, K, 2) at the arc lengths ``lookaheads`` and the path length (B,)."""
     b, n = path.shape[:2]
     pts = np.concatenate((np.zeros_like(path[:, :1]), path), axis=1)
     seg = pts[:, 1:] - pts[:, :-1]
     seg_len = np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2)
     cum = np.cumsum(seg_len, axis=1)  # (B, n)
-    s = np.minimum(np.asarray(lookaheads, dtype=path.dtype)[None, :], cum[:, -1:])  # (B, K)
-    idx = np.minimum((cum[:, None, :] < s[..., None]).sum(-1), n - 1)  # (B, K)
+    total = cum[:, -1]
+    s = np.minimum(np.asarray(lookaheads, dtype=path.dtype)[None, :], total[:, None])  # (B, K)
+    idx = np.minimum((cum[:, None, :] < s[..., None]).sum(-1), n - 1)  # searchsorted, 'left'
     rows = np.arange(b)[:, None]
     before = np.where(idx > 0, cum[rows, np.maximum(idx - 1, 0)], 0.0).astype(path.dtype)
     t = np.clip((s - before) / np.maximum(seg_len[rows, idx], 1e-9), 0.0, 1.0)
-    return pts[rows, idx] + t[..., None] * seg[rows, idx]
+    return pts[rows, idx] + t[..., None] * seg[rows, idx], total
+
+
+def chord_clearance(targets: np.ndarray, points: np.ndarray, mask: np.ndarray,
+                    required: np.ndarray) -> np.ndarray:
+    """Smallest slack (B, K) [m] of the chords origin -> targets (B, K, 2) (core.follower's)."""
+    if points.shape[1] == 0:
+        return np.full(targets.shape[:2], np.inf, dtype=targets.dtype)
+    tx, ty = targets[..., 0:1], targets[..., 1:2]  # (B, K, 1)
+    px, py = points[:, None, :, 0], points[:, None, :, 1]  # (B, 1, M)
+    len2 = np.maximum(tx * tx + ty * ty, 1e-12)
+    t = np.clip((px * tx + py * ty) / len2, 0.0, 1.0)  # (B, K, M)
+    dx, dy = px - t * tx, py - t * ty
+    gap = np.sqrt(dx * dx + dy * dy) - required[:, None, :]
+    return np.where(mask[:, None, :], gap, np.inf).min(-1)
 
 
 def pursued_point(path: np.ndarray, settings: FollowerSettings,
                   obstacles: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Return the steered-at point (B, 2) and the path length (B,) [m] (core.follower's twin)."""
-    target, total = lookahead_point(path, settings.lookahead)
-    longer = settings.lookaheads()
-    if not longer or obstacles is None:
-        return target, total
+    longer = settings.lookaheads() if obstacles is not None else []
+    along, total = points_along(path, longer + [settings.lookahead])  # farthest first, base last
+    if not longer:
+        return along[:, 0], total
     points, mask, required = obstacles
-    candidates = _points_along(path, longer)  # (B, K, 2), farthest first
-    clear = chord_clearance(candidates, points, mask, required) >= 0.0  # (B, K)
+    clear = chord_clearance(along[:, :-1], points, mask, required) >= 0.0  # (B, K)
     first = clear.argmax(1)  # the farthest clear one of a row
-    chosen = candidates[np.arange(len(path)), first]
-    return np.where(clear.any(1)[:, None], chosen, target), total
+    chosen = along[np.arange(len(path)), first]
+    return np.where(clear.any(1)[:, None], chosen, along[:, -1]), total
 
 
 def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
