@@ -55,8 +55,9 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Replay regression tolerance: over the scan ticks whose inputs were the same in the recording
-# and in the replay (same scan, same pose to the status's 1 mm), the replayed command equals
-# the recorded one within TOL_V [m/s] and TOL_W [rad/s] on at least MATCH_FRACTION of them.
+# and in the replay (same scan, same pose to the status's 1 mm, the same neighbour states), the
+# replayed command equals the recorded one within TOL_V [m/s] and TOL_W [rad/s] on at least
+# MATCH_FRACTION of them.
 TOL_V, TOL_W = 0.005, 0.02
 MATCH_FRACTION = 0.95
 SAME_INPUT_FRACTION = 0.8  # of the recorded navigating scan ticks found with the same inputs
@@ -284,11 +285,17 @@ def replay_regression(ros, bag: Path, policy: Path, robot_index: int = 0) -> dic
         if stamp not in replayed:
             continue
         r, (rv, rw) = replayed[stamp]
+        # The same neighbour states (their stamps): which one had arrived before a scan is up
+        # to the DDS timing of the run, and the commands near a neighbour follow it.
         if all(abs(a - b) <= 0.0015 for a, b in zip(s['pose'], r['pose'], strict=True)) \
-                and s['fleet'] == r['fleet']:
+                and s['fleet'] == r['fleet'] and s['fleet_stamps'] == r['fleet_stamps']:
             same.append(stamp)
             diffs.append((abs(rv - v), abs(math.remainder(rw - w, 2 * math.pi))))
     within = [d for d in diffs if d[0] <= TOL_V and d[1] <= TOL_W]
+    for stamp, d in zip(same, diffs, strict=True):
+        if d[0] > TOL_V or d[1] > TOL_W:
+            print(f'  off at scan {stamp:.3f}: recorded {recorded[stamp][1]}, '
+                  f'replayed {replayed[stamp][1]}')
     print(f'{bag.name} {ns}: {len(recorded)} recorded scan ticks, {len(replayed)} replayed, '
           f'{len(same)} with the same inputs, {len(within)} within tolerance; worst '
           f'dv {max((d[0] for d in diffs), default=0):.4f} m/s, '

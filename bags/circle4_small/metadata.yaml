@@ -24,25 +24,25 @@ rosbag2_bagfile_information:
       -p 'initial_pose:=[2.0,4.0,0.0]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
       ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_3 --params-file /work/main/config/navigator.yaml
       -p 'initial_pose:=[4.0,2.0,1.570797]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1797953303.018}"
+      ],\"recorded_unix_s\":1798054226.077}"
   duration:
-    nanoseconds: 27329361645
+    nanoseconds: 22676360726
   files:
   - duration:
-      nanoseconds: 27329361645
-    message_count: 7201
+      nanoseconds: 22676360726
+    message_count: 6067
     path: circle4_small.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797953303605989695
-  message_count: 7201
+      nanoseconds_since_epoch: 1798054226401598578
+  message_count: 6067
   relative_file_paths:
   - circle4_small.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797953303605989695
+    nanoseconds_since_epoch: 1798054226401598578
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 137
+  - message_count: 113
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -65,7 +65,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 545
+  - message_count: 454
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -88,7 +88,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 251
+  - message_count: 215
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -134,7 +134,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 251
+  - message_count: 215
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -157,7 +157,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 277
+  - message_count: 230
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -180,7 +180,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 136
+  - message_count: 113
     topic_metadata:
       name: /tb3_1/scan
       offered_qos_profiles:
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 543
+  - message_count: 453
     topic_metadata:
       name: /tb3_1/odom
       offered_qos_profiles:
@@ -226,7 +226,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 261
+  - message_count: 218
     topic_metadata:
       name: /tb3_1/cmd_vel
       offered_qos_profiles:
@@ -272,7 +272,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 261
+  - message_count: 218
     topic_metadata:
       name: /tb3_1/plan
       offered_qos_profiles:
@@ -295,7 +295,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 276
+  - message_count: 232
     topic_metadata:
       name: /tb3_1/navigator/status
       offered_qos_profiles:
@@ -318,7 +318,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 136
+  - message_count: 113
     topic_metadata:
       name: /tb3_2/scan
       offered_qos_profiles:
@@ -341,7 +341,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 541
+  - message_count: 452
     topic_metadata:
       name: /tb3_2/odom
       offered_qos_profiles:
@@ -364,7 +364,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 253
+  - message_count: 218
     topic_metadata:
       name: /tb3_2/cmd_vel
       offered_qos_profiles:
@@ -410,7 +410,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 253
+  - message_count: 218
     topic_metadata:
       name: /tb3_2/plan
       offered_qos_profiles:
@@ -433,7 +433,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 278
+  - message_count: 230
     topic_metadata:
       name: /tb3_2/navigator/status
       offered_qos_profiles:
@@ -456,7 +456,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 134
+  - message_count: 113
     topic_metadata:
       name: /tb3_3/scan
       offered_qos_profiles:
@@ -479,7 +479,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 538
+  - message_count: 451
     topic_metadata:
       name: /tb3_3/odom
       offered_qos_profiles:
@@ -502,7 +502,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 246
+  - message_count: 217
     topic_metadata:
       name: /tb3_3/cmd_vel
       offered_qos_profiles:
@@ -548,7 +548,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 246
+  - message_count: 217
     topic_metadata:
       name: /tb3_3/plan
       offered_qos_profiles:
@@ -571,7 +571,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 272
+  - message_count: 229
     topic_metadata:
       name: /tb3_3/navigator/status
       offered_qos_profiles:
@@ -594,7 +594,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 1090
+  - message_count: 914
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -662,7 +662,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 272
+  - message_count: 230
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

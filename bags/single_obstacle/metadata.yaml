@@ -13,25 +13,25 @@ rosbag2_bagfile_information:
       -p send_goals:=false\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1797953352.773}"
+      ],\"recorded_unix_s\":1798054259.522}"
   duration:
-    nanoseconds: 20002737708
+    nanoseconds: 19921972451
   files:
   - duration:
-      nanoseconds: 20002737708
-    message_count: 1485
+      nanoseconds: 19921972451
+    message_count: 1486
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797953353131061861
-  message_count: 1485
+      nanoseconds_since_epoch: 1798054259797403731
+  message_count: 1486
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797953353131061861
+    nanoseconds_since_epoch: 1798054259797403731
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 101
+  - message_count: 100
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -77,7 +77,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 189
+  - message_count: 190
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -123,7 +123,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 189
+  - message_count: 190
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:

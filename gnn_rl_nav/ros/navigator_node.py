@@ -909,12 +909,13 @@ class NavigatorNode(LifecycleNode):
         pipe = self._pipe
         # Built as the dataclass (the schema), not as a dict for from_dict to check: the fields
         # are this method's own, and checking them cost the tick ~0.1 ms here.
+        used = sorted(neighbours, key=lambda n: n.name)
         status = NavigatorStatus(
             robot=self._settings.robot_name, state=state, reason=reason,
             policy='' if pipe is None else str(pipe.policy_file),
             goal=None if goal is None else [_num(goal[0]), _num(goal[1])],
             pose=None if pose is None else [_num(p) for p in pose],
-            fleet=sorted(n.name for n in neighbours),
+            fleet=[n.name for n in used],
             stamp=_num(conv.stamp_to_sec(stamp), 9), scan_stamp=_num(self._scan_stamp, 9),
             tick_ms=_num(self._tick_ms), tick_ms_max=_num(self._tick_ms_max),
             ticks=self._ticks, overruns=self._overruns, bad_messages=dict(self._bad),
@@ -922,6 +923,8 @@ class NavigatorNode(LifecycleNode):
             extra={'holds': self._gate.holds(), 'watchdog_stops': self._gate.watchdog_stops,
                    'fleet_refused': self._fleet.refused(), 'lifecycle': self._lifecycle,
                    'paused': self._paused, 'fleet_stop': self._fleet_stopped,
+                   # the header stamps [s] of the neighbour states used, in fleet's order
+                   'fleet_stamps': [_num(n.stamp, 9) for n in used],
                    **{k: v for k, v in extra.items() if k not in DECISION_FIELDS}})
         self._status_pub.publish(conv.string_to_cdr(status.to_json()))
 
