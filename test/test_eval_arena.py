@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from gnn_rl_nav.eval.arena import GRID, main, METHODS, plan_rows, summary_table
+from gnn_rl_nav.eval.arena import GRID, main, METHODS, paired_time_ratio, plan_rows, summary_table
 from gnn_rl_nav.eval.harness import run_eval, UsageError
 
 
@@ -33,6 +33,10 @@ def test_arena__tiny_grid_writes_tables_figures_and_reuses_its_rows(tmp_path, ca
     for key in ('time_to_goal_ratio', 'angular_roughness', 'closest_obstacle_m',
                 'near_miss_share'):
         assert key in row
+    ratios = row['robot_time_ratios']  # per episode and robot, None: not reached
+    assert len(ratios) == 2 and all(len(r) == 1 for r in ratios)
+    assert sum(r is not None for e in ratios for r in e) == row['robots_reached']
+    assert 'Time to goal, both reached (x ORCA; robots)' in text
     for name in ('arena_trap.png', 'arena_swap.png'):
         png = tmp_path / 'figures' / name
         assert png.read_bytes()[:4] == b'\x89PNG'
@@ -86,3 +90,14 @@ def test_arena__every_scenario_runs_every_method_under_tb3(scenario):
                      refine_solver='dual')
         assert r['robots_total'] == n and r['realism']['profile'] == 'tb3', method
         assert r['robot_steps'] > 0, method
+
+
+def test_arena__time_against_orca_is_compared_on_the_robots_both_brought_in():
+    # Two episodes of two robots; None: that robot did not reach its goal.
+    ours = {'seed': 1, 'robot_time_ratios': [[1.2, 1.5], [None, 1.1]]}
+    orca = {'seed': 1, 'robot_time_ratios': [[1.0, None], [1.3, 1.1]]}
+    ratio, robots = paired_time_ratio(ours, orca)
+    assert robots == 2 and ratio == pytest.approx((1.2 + 1.1) / (1.0 + 1.1))
+    assert paired_time_ratio(ours, {'seed': 1}) is None  # a row from before the field
+    assert paired_time_ratio(ours, {**orca, 'seed': 2}) is None  # other episodes
+    assert paired_time_ratio(ours, {'seed': 1, 'robot_time_ratios': [[None, None]] * 2}) is None

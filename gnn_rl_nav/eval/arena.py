@@ -209,8 +209,32 @@ def _rank(r: dict) -> tuple:
             ttg if ttg is not None and not math.isnan(ttg) else math.inf)
 
 
+def paired_time_ratio(res: dict, base: dict) -> tuple[float, int] | None:
+    """
+    Time to goal over ``base``'s on the robots both brought in (same episode, same robot).
+
+    :return: (mean of ``res``'s time ratios over mean of ``base``'s, on those robots; the
+        number of robots), or None when a row has no ``robot_time_ratios`` (an older row), the
+        two rows met other episodes, or no robot reached its goal under both.
+    """
+    a, b = res.get('robot_time_ratios'), base.get('robot_time_ratios')
+    if a is None or b is None or len(a) != len(b) or res.get('seed') != base.get('seed'):
+        return None
+    pairs = [(x, y) for ra, rb in zip(a, b, strict=True) if len(ra) == len(rb)
+             for x, y in zip(ra, rb, strict=True) if x is not None and y is not None]
+    if not pairs:
+        return None
+    return sum(x for x, _ in pairs) / sum(y for _, y in pairs), len(pairs)
+
+
+def _paired_cell(res: dict, base: dict | None) -> str:
+    paired = paired_time_ratio(res, base) if base else None
+    return '-' if paired is None else f'{paired[0]:.2f} ({paired[1]})'
+
+
 COLUMNS = ('Robots', 'Profile', 'Method', 'Success %', 'Collision %', 'Timeout %',
-           'Extra distance %', 'Time to goal (x straight)', 'Angular roughness (rad/s)',
+           'Extra distance %', 'Time to goal (x straight)',
+           'Time to goal, both reached (x ORCA; robots)', 'Angular roughness (rad/s)',
            'Closest robot (m)', 'Closest obstacle (m)', 'Near misses %',
            'Decision time (x ORCA)', 'Episodes (distinct)')
 
@@ -233,7 +257,7 @@ def scenario_table(rows: list[Row]) -> str:
                  _f(res['success_rate'], '.1f', 100), _f(res['collision_rate'], '.1f', 100),
                  _f(res['timeout_rate'], '.1f', 100),
                  _f(res['extra_distance_ratio'], '.1f', 100),
-                 _f(res.get('time_to_goal_ratio'), '.2f'),
+                 _f(res.get('time_to_goal_ratio'), '.2f'), _paired_cell(res, base),
                  _f(res.get('angular_roughness'), '.3f'),
                  _f(res.get('closest_robot_m'), '.3f'), _f(res.get('closest_obstacle_m'), '.3f'),
                  _f(res.get('near_miss_share'), '.1f', 100), _f(ratio, '.2f'),
@@ -333,7 +357,9 @@ def write_markdown(rows: list[Row], figures: dict[str, Path], args, command: str
         'R_s to an obstacle or 2 R_s to a robot; a collided robot stays as an obstacle).',
         '- **Extra distance %**: path length over the straight line, minus 1, successful '
         'robots. **Time to goal**: arrival time over the straight line at full speed '
-        '(0.22 m/s), successful robots.',
+        "(0.22 m/s), successful robots; **both reached (x ORCA)**: the same over ORCA's "
+        'on the robots both brought in (same episode, same robot; how many), a comparison '
+        'that does not favour the method that reaches only its easy goals.',
         '- **Angular roughness**: mean change of the angular velocity between consecutive '
         '0.1 s samples while moving [rad/s] (lower is smoother).',
         '- **Closest robot / obstacle**: per episode the smallest surface-to-surface gap to '

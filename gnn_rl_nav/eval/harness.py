@@ -17,7 +17,9 @@ distinct start/goal layouts (``distinct_episodes``).
 
 Beyond the paper's metrics (:mod:`gnn_rl_nav.eval.metrics`) every run reports, for the arena:
 ``time_to_goal_ratio`` (time to the goal over the straight line at full speed, successful
-robots), ``angular_roughness`` (mean change of the angular velocity between consecutive 0.1 s
+robots; ``robot_time_ratios``: the same per episode and robot, ``None`` where the robot did not
+reach its goal, so that two methods can be compared on the robots both brought in),
+``angular_roughness`` (mean change of the angular velocity between consecutive 0.1 s
 samples while moving [rad/s]), ``closest_robot_m`` / ``closest_obstacle_m`` (per episode the
 smallest surface gap to another robot / to a static obstacle or wall, averaged over the
 episodes [m]) and ``near_miss_share`` (robots that came closer than ``d_safe`` (0.2 m, surface to
@@ -505,7 +507,8 @@ def arena_metrics(cat: dict[str, torch.Tensor], rough_sum: float, rough_count: i
                                         dim=-1)
     ok = reached & (straight > 1e-9)
     ideal_time = straight / max_lin_vel  # [s]
-    ratio = (cat['steps_to_finish'].double() * dt / ideal_time)[ok]
+    per_robot = cat['steps_to_finish'].double() * dt / ideal_time  # (E, N)
+    ratio = per_robot[ok]
     gap_r, gap_o = cat['gap_robot'].double(), cat['gap_obst'].double()
     closest = torch.minimum(gap_r, gap_o)
     near = (closest < NEAR_MISS_M) & (status != COLLIDED)
@@ -517,6 +520,9 @@ def arena_metrics(cat: dict[str, torch.Tensor], rough_sum: float, rough_count: i
         'closest_robot_m': float(per_episode_r.mean()) if per_episode_r.numel() else math.nan,
         'closest_obstacle_m': float(gap_o.amin(1).mean()),
         'near_miss_share': float(near.double().mean()),
+        'robot_time_ratios': [
+            [round(float(r), 4) if k else None for r, k in zip(row, keep, strict=True)]
+            for row, keep in zip(per_robot.tolist(), ok.tolist(), strict=True)],
     }
 
 
