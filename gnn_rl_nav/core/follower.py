@@ -18,44 +18,55 @@ import torch
 from gnn_rl_nav.core.settings import FollowerSettings  # noqa: F401 - defined there
 
 
-def lookahead_point(path: torch.Tensor, lookahead: float) -> tuple[torch.Tensor, torch.Tensor]:
+def points_along(path: torch.Tensor, lookaheads: list[float]) -> tuple[torch.Tensor, torch.Tensor]:
     """
-    Find the point at arc length ``lookahead`` along origin->q1->...->qn.
+    Find the points at the arc lengths ``lookaheads`` along origin->q1->...->qn.
 
     :param path: (B, n, 2) [m].
-    :return: target (B, 2) [m] and total path length (B,) [m].
+    :return: points (B, K, 2) [m] (a path shorter than a lookahead gives its end) and the total
+        path length (B,) [m].
     """
     pts = torch.cat((torch.zeros_like(path[:, :1]), path), dim=1)  # (B, n+1, 2)
     seg = pts[:, 1:] - pts[:, :-1]
     seg_len = torch.linalg.vector_norm(seg, dim=-1)  # (B, n)
     cum = torch.cumsum(seg_len, dim=1)
     total = cum[:, -1]
-    s = torch.minimum(torch.full_like(total, lookahead), total)
+    ahead = torch.tensor(lookaheads, dtype=path.dtype, device=path.device)
+    s = torch.minimum(ahead[None, :], total[:, None])  # (B, K)
     # First segment whose cumulative length reaches s.
-    idx = torch.searchsorted(cum.contiguous(), s[:, None]).clamp(max=path.shape[1] - 1)[:, 0]
-    start = pts.gather(1, idx[:, None, None].expand(-1, 1, 2))[:, 0]
-    before = torch.where(idx > 0, cum.gather(1, (idx - 1).clamp_min(0)[:, None])[:, 0],
-                         torch.zeros_like(s))
-    length = seg_len.gather(1, idx[:, None])[:, 0]
+    idx = torch.searchsorted(cum.contiguous(), s.contiguous()).clamp(max=path.shape[1] - 1)
+    start = pts.gather(1, idx[..., None].expand(-1, -1, 2))  # (B, K, 2)
+    before = torch.where(idx > 0, cum.gather(1, (idx - 1).clamp_min(0)), torch.zeros_like(s))
+    length = seg_len.gather(1, idx)
     t = ((s - before) / length.clamp_min(1e-9)).clamp(0.0, 1.0)
-    direction = seg.gather(1, idx[:, None, None].expand(-1, 1, 2))[:, 0]
-    return start + t[:, None] * direction, total
+    direction = seg.gather(1, idx[..., None].expand(-1, -1, 2))
+    return start + t[..., None] * direction, total
+
+
+def lookahead_point(path: torch.Tensor, lookahead: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Return the point (B, 2) [m] at arc length ``lookahead`` and the path length (B,) [m]."""
+    along, total = points_along(path, [lookahead])
+    return along[:, 0], total
 
 
 def chord_clearance(target: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
                     required: torch.Tensor) -> torch.Tensor:
     """
-    Smallest clearance slack of the chord origin -> ``target`` (B, 2) [m].
+    Smallest clearance slack of the chords origin -> ``target`` [m].
 
     ``min_m (distance of point m to the segment - required_m)`` over the real points (``mask``),
-    +inf without any; ``points`` (B, M, 2) [m], ``required`` (B, M) [m].
+    +inf without any; ``target`` (B, 2) -> (B,) or (B, K, 2) -> (B, K), ``points`` (B, M, 2)
+    [m], ``required`` (B, M) [m].
     """
+    if target.dim() == 2:
+        return chord_clearance(target[:, None], points, mask, required)[:, 0]
     if points.shape[1] == 0:
-        return torch.full(target.shape[:1], math.inf, dtype=target.dtype)
-    len2 = (target * target).sum(-1, keepdim=True).clamp_min(1e-12)  # (B, 1)
-    t = ((points * target[:, None, :]).sum(-1) / len2).clamp(0.0, 1.0)  # (B, M)
-    gap = torch.linalg.vector_norm(points - t[..., None] * target[:, None, :], dim=-1) - required
-    return torch.where(mask, gap, torch.full_like(gap, math.inf)).amin(-1)
+        return torch.full(target.shape[:2], math.inf, dtype=target.dtype)
+    len2 = (target * target).sum(-1, keepdim=True).clamp_min(1e-12)  # (B, K, 1)
+    t = ((points[:, None] * target[:, :, None]).sum(-1) / len2).clamp(0.0, 1.0)  # (B, K, M)
+    gap = torch.linalg.vector_norm(points[:, None] - t[..., None] * target[:, :, None],
+                                   dim=-1) - required[:, None]
+    return torch.where(mask[:, None], gap, torch.full_like(gap, math.inf)).amin(-1)
 
 
 def pursued_point(path: torch.Tensor, settings: FollowerSettings,
@@ -68,20 +79,17 @@ def pursued_point(path: torch.Tensor, settings: FollowerSettings,
     :meth:`FollowerSettings.lookaheads` whose straight chord from the robot keeps the required
     clearance from every point (a robot steering straight at it stays as clear as the path
     must; pure pursuit at 0.3 m follows every tick's bend of the path, a wiggle the chord
-    smooths out).
+    smooths out). The candidates and their chords in one batched pass (no loop over them).
     """
-    target, total = lookahead_point(path, settings.lookahead)
-    longer = settings.lookaheads()
-    if not longer or obstacles is None:
-        return target, total
+    longer = settings.lookaheads() if obstacles is not None else []
+    along, total = points_along(path, longer + [settings.lookahead])  # farthest first, base last
+    if not longer:
+        return along[:, 0], total
     points, mask, required = obstacles
-    chosen = torch.zeros_like(total, dtype=torch.bool)
-    for ahead in longer:  # farthest first: the first clear one of a row wins
-        candidate, _ = lookahead_point(path, ahead)
-        take = ~chosen & (chord_clearance(candidate, points, mask, required) >= 0.0)
-        target = torch.where(take[:, None], candidate, target)
-        chosen |= take
-    return target, total
+    clear = chord_clearance(along[:, :-1], points, mask, required) >= 0.0  # (B, K)
+    first = clear.to(torch.int8).argmax(1)  # the farthest clear one of a row
+    chosen = along.gather(1, first[:, None, None].expand(-1, 1, 2))[:, 0]
+    return torch.where(clear.any(1)[:, None], chosen, along[:, -1]), total
 
 
 def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
