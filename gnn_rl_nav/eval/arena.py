@@ -218,9 +218,10 @@ def paired_time_ratio(res: dict, base: dict) -> tuple[float, int] | None:
         two rows met other episodes, or no robot reached its goal under both.
     """
     a, b = res.get('robot_time_ratios'), base.get('robot_time_ratios')
-    if a is None or b is None or len(a) != len(b) or res.get('seed') != base.get('seed'):
+    if a is None or b is None or res.get('seed') != base.get('seed') \
+            or [len(e) for e in a] != [len(e) for e in b]:
         return None
-    pairs = [(x, y) for ra, rb in zip(a, b, strict=True) if len(ra) == len(rb)
+    pairs = [(x, y) for ra, rb in zip(a, b, strict=True)
              for x, y in zip(ra, rb, strict=True) if x is not None and y is not None]
     if not pairs:
         return None
