@@ -14,9 +14,10 @@
     r_safe: 0.5                       # [m] APF safety radius R_safe (Eq. 9)
     apf_tangential: 0.5               # [-] clockwise APF term (not in the paper), 0 = off (the paper's APF)
     apf_goal_radius: 0.6              # [m] the APF fades within this of the goal (not in the paper), 0 = off
+    apf_max_shift: 0.3                # [m] cap on one path point's APF push (smaller: straighter paths, closer passes)
     max_lookahead: 0.8                # [m] the follower steers this far ahead where the line keeps d_safe (gnn-rl-apf-lagrangian; not in the paper), 0.3 = off
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
-    d_safe: 0.2                       # [m] clearance of every refined segment (Eq. 12)
+    d_safe: 0.0                       # [m] clearance of every refined segment (Eq. 12), from the robot centre: above the radius; 0 = the model's (burger 0.2, waffle / waffle pi 0.315)
     refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual
     robot_model: auto                 # auto = $TURTLEBOT3_MODEL (burger if unset) | burger | waffle | waffle_pi | custom (read-only)
     max_lin_vel: 0.0                  # [m/s] 0 = the model's (burger 0.22, waffle pi 0.26)

@@ -147,6 +147,17 @@ def test_navigator_settings__bad_values_are_refused_with_a_reason():
     assert s.r_safe == 0.5
 
 
+def test_navigator__smaller_apf_cap_bends_the_path_less(policy):
+    obs, raw = _obs(_pillar_scan()), _straight(policy)
+    wide, tight = (Navigator(policy, NavigatorSettings(method='gnn-rl-apf', apf_max_shift=cap))
+                   .act(obs, raw_action=raw) for cap in (0.3, 0.05))
+    shift_wide = float((wide.path - wide.path_rl).norm(dim=-1).max())
+    shift_tight = float((tight.path - tight.path_rl).norm(dim=-1).max())
+    assert shift_tight <= 0.05 + 1e-6 < shift_wide
+    with pytest.raises(ValueError, match='apf_max_shift must be > 0'):
+        NavigatorSettings(apf_max_shift=0.0)
+
+
 def test_navigator__owns_one_refiner_and_builds_none_on_a_live_d_safe_change(policy):
     """d_safe is an argument of every solve; only a solver change builds a new backend."""
     obs = _obs(_pillar_scan())

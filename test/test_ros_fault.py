@@ -384,6 +384,9 @@ def test_navigator__configuration_mistakes_refuse_start_up_with_one_line(ros, tm
         'yaml_syntax': (['--params-file', str(broken)], ['YAML', 'line']),
         'namespace': (['-r', '__ns:=/tb3-0'], ['namespace']),
         'remap': (['-r', 'cmd_vel:=:x'], ['remap']),
+        # the waffle pi's body (R 0.22 m) would reach past a 0.2 m clearance of its centre
+        'd_safe_body': (['-p', 'robot_model:=waffle_pi', '-p', 'd_safe:=0.2'],
+                        ['d_safe 0.2 m does not clear the robot itself', 'waffle_pi']),
     }
     procs = {}
     for name, (args, _) in cases.items():

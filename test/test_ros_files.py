@@ -42,6 +42,7 @@ def test_navigator_yaml__values_build_valid_settings():
     assert settings.control_rate_hz == 10.0
     assert settings.cmd_vel_stamped is True
     assert settings.navigator.follower.max_lookahead == 0.8  # the yaml's value reaches the core
+    assert settings.navigator.apf_max_shift == 0.3
 
 
 def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_units():
@@ -68,6 +69,9 @@ def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_
     ({'initial_pose': [0.0, 1.0]}, 'initial_pose'),
     ({'comm_radius': 0.0}, 'comm_radius'),
     ({'max_lookahead': 0.2}, 'max_lookahead'),  # below the follower's 0.3 m lookahead
+    ({'apf_max_shift': 0.0}, 'apf_max_shift'),
+    ({'d_safe': 0.1}, 'does not clear the robot itself'),  # burger R 0.105 m
+    ({'d_safe': 0.2, 'robot_model': 'waffle_pi'}, r'radius 0\.22 m of robot_model waffle_pi'),
 ])
 def test_settings_from_values__refuses_bad_values_naming_them(change, match):
     values = {**_yaml_parameters(), **change}
@@ -172,6 +176,19 @@ def test_start_up_checks__name_the_closest_parameter_and_match_params_file_keys(
     good.write_text('/tb3_1/navigator:\n  ros__parameters:\n    d_safe: 0.3\n')
     assert 'no entry for this node (/tb3_0/navigator)' in check_command_line(
         ['--ros-args', '-r', '__ns:=/tb3_0', '--params-file', str(good)], 'navigator')
+
+
+@pytest.mark.parametrize('model, d_safe', [('burger', 0.2), ('waffle', 0.315),
+                                           ('waffle_pi', 0.315)])
+def test_d_safe_zero__keeps_the_burgers_margin_beyond_each_models_body(model, d_safe):
+    # d_safe is the robot centre's clearance: the waffle pi's 0.22 m radius is above the
+    # burger's 0.2 m, so that would let its body touch what the refinement keeps clear of.
+    values = {**_yaml_parameters(), 'robot_model': model}
+    assert values['d_safe'] == 0.0  # the shipped default: the model's
+    settings = nn.settings_from_values(values, 'tb3_0')
+    assert settings.navigator.d_safe == pytest.approx(d_safe)
+    assert settings.navigator.d_safe - settings.robot.radius == pytest.approx(0.2 - 0.105)
+    assert nn.settings_from_values({**values, 'd_safe': 0.4}, 'tb3_0').navigator.d_safe == 0.4
 
 
 @pytest.mark.parametrize('env, model, radius', [

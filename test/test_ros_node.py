@@ -186,12 +186,14 @@ def test_navigator__parameter_service_refuses_negative_d_safe_with_a_reason(
     [refused] = params.set(d_safe=-1.0)
     assert not refused.successful
     assert 'd_safe' in refused.reason
-    assert params.get('d_safe') == [0.2]
+    assert params.get('d_safe') == [0.0]  # the model's: 0.2 m on the burger
+    [refused] = params.set(d_safe=0.1)  # the burger's body reaches 0.105 m from its centre
+    assert not refused.successful and 'does not clear the robot itself' in refused.reason
 
     # Atomic: one bad value refuses the whole change, with the reason naming it.
     result = params.set_atomically(d_safe=0.3, method='dwa')
     assert not result.successful and 'method' in result.reason
-    assert params.get('d_safe', 'method') == [0.2, method]
+    assert params.get('d_safe', 'method') == [0.0, method]
 
     [accepted] = params.set(d_safe=0.3)
     assert accepted.successful, accepted.reason

@@ -311,6 +311,7 @@ class NavigatorNode(LifecycleNode):
         self.get_logger().info(
             f'{settings.robot_name}: {settings.navigator.method}, {settings.robot_model} limits '
             f'{settings.robot.max_lin_vel:g} m/s {settings.robot.max_ang_vel:g} rad/s, '
+            f'radius {settings.robot.radius:g} m, d_safe {settings.navigator.d_safe:g} m, '
             f'{settings.control_rate_hz:g} Hz, initial_pose {list(settings.initial_pose)} in '
             f"{settings.world_frame!r}{', sim time' if self._sim_time else ''}")
         if settings.autostart:

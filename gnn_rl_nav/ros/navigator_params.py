@@ -22,6 +22,7 @@ from gnn_rl_nav.core.fleet_filter import FleetFilterSettings
 from gnn_rl_nav.core.observation import ObservationSpec
 from gnn_rl_nav.core.robot import (
     AUTO_MODEL,
+    BURGER,
     CUSTOM_MODEL,
     DEFAULT_MODEL,
     model_from_env,
@@ -65,6 +66,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'the APF fades within this distance of the goal, by (distance / this)^2, so a '
               'neighbour parked beside the goal does not push the path off it (after Ge and '
               'Cui; not in the paper); 0 = off [m]', 0.0, 5.0),
+    ParamSpec('apf_max_shift', _NAV.apf_max_shift,
+              'cap on the APF displacement of one path point: smaller bends the paths less '
+              'and passes the neighbours closer [m]', 0.0, 1.0),
     ParamSpec('max_lookahead', _NAV.follower.max_lookahead,
               'the follower steers at the point this far along the path where the straight '
               'line to it keeps d_safe from every scan point and neighbour (else nearer, down '
@@ -72,9 +76,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('detour', _NAV.detour,
               'a robot that stalls with a remembered wall across its way detours round it '
               '(a planned way through the cells it has not seen blocked; not in the paper)'),
-    ParamSpec('d_safe', _NAV.d_safe,
-              'clearance every refined path segment keeps from scan points and neighbours '
-              '(Eq. 12) [m], > 0', 0.0, 2.0),
+    ParamSpec('d_safe', 0.0,
+              "clearance every refined path segment (the robot centre's) keeps from scan points "
+              "and neighbours (Eq. 12) [m], above the robot radius; 0 = the model's (burger "
+              '0.2, a larger model the same margin beyond its body: waffle and waffle pi 0.315)',
+              0.0, 2.0),
     ParamSpec('refine_solver', _NAV.refine_solver, 'refinement backend', choices=REFINE_SOLVERS),
     ParamSpec('robot_model', DEFAULT_MODEL,
               'the robot: sets the hard speed limits and the radius (auto: $TURTLEBOT3_MODEL, '
@@ -255,6 +261,26 @@ def robot_limits(values: dict, env=None) -> tuple[str, RobotSpec, float, float]:
     return label, hard, lin or spec.max_lin_vel, ang or spec.max_ang_vel
 
 
+def model_d_safe(radius: float) -> float:
+    """
+    Return the ``d_safe`` [m] of a robot of ``radius`` [m] (``d_safe: 0``): the burger's 0.2 m.
+
+    d_safe is measured from the robot's centre path, so a larger model (waffle pi: R 0.22 m,
+    above the 0.2 m) keeps the burger's margin beyond its body, 0.2 - 0.105 = 0.095 m.
+    """
+    return _NAV.d_safe - BURGER.radius + radius
+
+
+def check_d_safe(d_safe: float, radius: float, model: str) -> float:
+    """Return ``d_safe`` [m], or raise ValueError when it does not clear the robot's body."""
+    if not (math.isfinite(d_safe) and d_safe > radius):
+        raise ValueError(
+            f'd_safe {d_safe:g} m does not clear the robot itself: the refinement keeps the '
+            f'robot centre d_safe from every scan point, so it must be above the radius '
+            f"{radius:g} m of robot_model {model} (0 = the model's: {model_d_safe(radius):g} m)")
+    return d_safe
+
+
 def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     """
     Build and validate the settings from parameter values.
@@ -268,8 +294,11 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
                                 max_lookahead=float(values['max_lookahead']))
     nav = NavigatorSettings(
         method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
-        r_safe=values['r_safe'], d_safe=values['d_safe'],
+        r_safe=values['r_safe'],
+        d_safe=check_d_safe(float(values['d_safe']) or model_d_safe(robot.radius), robot.radius,
+                            model),
         apf_tangential=values['apf_tangential'], apf_goal_radius=values['apf_goal_radius'],
+        apf_max_shift=values['apf_max_shift'],
         detour=values['detour'],
         refine_solver=values['refine_solver'], robot_radius=robot.radius,
         goal_tolerance=values['goal_tolerance'], follower=follower)
