@@ -65,20 +65,35 @@ def test_demo__an_untrained_fleet_does_not_complete_exits_1_and_leaves_its_outpu
     assert m['bag']['messages'] == reader.message_count
 
 
-@pytest.mark.slow
-def test_demo__four_navigator_processes_cross_the_circle_all_reaching_without_collision(
-        domain, tmp_path, shipped_policy, capsys):
-    out = tmp_path / 'demo'
-    code = demo.main(['--world', 'circle4_small', '--timeout', '150', '--out', str(out)])
+def _completed_circle4(out, capsys, *extra: str) -> dict:
+    """Run the demo on circle4_small; assert all 4 reached without collision; its metrics."""
+    code = demo.main(['--world', 'circle4_small', *extra, '--timeout', '150', '--out', str(out)])
     printed = capsys.readouterr().out
     print(printed)
     m = read_outputs(out)
     assert code == 0, printed
     assert (m['outcome'], m['reached'], m['collisions']) == ('completed', 4, 0)
+    return m
+
+
+@pytest.mark.slow
+def test_demo__four_navigator_processes_cross_the_circle_all_reaching_without_collision(
+        domain, tmp_path, shipped_policy, capsys):
+    m = _completed_circle4(tmp_path / 'demo', capsys)
     assert m['min_separation_m'] > 0.21
     for r in m['per_robot']:
         assert r['goal_distance_m'] < 0.25 and r['path_length_m'] >= r['straight_line_m'] - 0.3
     assert all(n['overruns'] is not None for n in m['navigators'].values())
+
+
+@pytest.mark.slow
+def test_demo__a_waffle_pi_fleet_keeps_its_larger_body_clear(domain, tmp_path, shipped_policy,
+                                                               capsys):
+    # The world simulates waffle pis (R 0.22 m: two touch at 0.44 m) and every navigator is
+    # told the model, so d_safe is 0.315 m from the centre (the burger's 0.2 m would let the
+    # body reach past the clearance the refinement keeps).
+    m = _completed_circle4(tmp_path / 'demo', capsys, '--robot-model', 'waffle_pi')
+    assert m['min_separation_m'] > 0.44
 
 
 def test_demo_and_record__user_mistakes_are_one_line_and_exit_2(tmp_path, capsys):

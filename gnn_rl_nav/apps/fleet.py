@@ -43,6 +43,7 @@ from gnn_rl_nav.apps.launch import (
     stop_all,
 )
 from gnn_rl_nav.apps.participant import Participant
+from gnn_rl_nav.core.robot import ROBOT_MODELS
 from gnn_rl_nav.core.status import NavigatorStatus, WorldStatus
 
 RUN_KEY = 'gnn_rl_nav'  # custom_data key of the run description in metadata.yaml
@@ -117,6 +118,8 @@ class FleetConfig:
     :ivar method: navigator method (None: :func:`default_method`).
     :ivar navigator_params: extra ``-p`` parameters of every navigator.
     :ivar world_params: extra ``-p`` parameters of the fake world.
+    :ivar robot_model: the Turtlebot3 model the world simulates and every navigator is told
+        (``robot_model`` of both: its body radius, speed limits and ``d_safe``).
     :ivar timeout_s: [s] after the goals are sent before the run is stopped.
     :ivar run_for_s: [s] stop this long after the goals even if robots are still driving
         (benchmarks); None: run until done or ``timeout_s``.
@@ -132,6 +135,7 @@ class FleetConfig:
     method: str | None = None
     navigator_params: dict = field(default_factory=dict)
     world_params: dict = field(default_factory=dict)
+    robot_model: str = 'burger'
     timeout_s: float = 120.0
     run_for_s: float | None = None
     start_timeout_s: float = START_TIMEOUT_S
@@ -338,8 +342,10 @@ def _plan(cfg: FleetConfig) -> _Plan:
         raise ValueError(f'policy file {policy} does not exist')
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='gnn_rl_nav_fleet_'))
     log_dir.mkdir(parents=True, exist_ok=True)
-    nav_params = {'method': method, 'policy': str(policy), **cfg.navigator_params}
+    nav_params = {'method': method, 'policy': str(policy), 'robot_model': cfg.robot_model,
+                  **cfg.navigator_params}
     world_params = {'mode': 'sim', 'world': spec.source, 'send_goals': False,
+                    'robot_model': cfg.robot_model,
                     **({'robots': cfg.robots} if cfg.robots else {}),
                     **({'seed': cfg.seed} if cfg.seed is not None else {}), **cfg.world_params}
     return _Plan(spec, method, policy, config_path('navigator.yaml'), log_dir, nav_params,
@@ -521,6 +527,9 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
                              'refinement is installed, else gnn-rl-apf)')
     parser.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
                         help='extra navigator parameter (repeatable)')
+    parser.add_argument('--robot-model', default='burger', choices=tuple(ROBOT_MODELS),
+                        help='the Turtlebot3 the world simulates and the navigators drive '
+                             '(default burger)')
 
 
 def parse_params(items: list[str]) -> dict:

@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = FleetConfig(world=args.world or 'circle4', robots=args.robots, seed=args.seed,
                       policy=args.policy, method=args.method,
                       navigator_params=parse_params(args.param), timeout_s=args.timeout,
-                      bag=args.out, compress=not args.no_compress, log_dir=args.logs)
+                      bag=args.out, compress=not args.no_compress, log_dir=args.logs,
+                      robot_model=args.robot_model)
     result = run_fleet(cfg)
     print(f'{result.outcome}: {result.reason}')
     if result.bag is not None:

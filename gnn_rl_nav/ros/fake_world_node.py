@@ -51,7 +51,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE
+from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE, ROBOT_MODELS, robot_spec, RobotSpec
 from gnn_rl_nav.core.status import WorldRobot, WorldStatus
 from gnn_rl_nav.ros import conversions as conv
 from gnn_rl_nav.ros.fake_common import FakeRobotNode
@@ -83,6 +83,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('world', 'circle4', 'world file, or the name of one in config/worlds/'),
     ParamSpec('robots', 0, "robot count (a scenario world); 0 = the world's", 0, 64),
     ParamSpec('seed', -1, "scenario seed; -1 = the world's", -1, 2 ** 31 - 1),
+    ParamSpec('robot_model', 'burger',
+              'the simulated Turtlebot3: body radius and hard speed limits of every robot',
+              choices=tuple(ROBOT_MODELS)),
     ParamSpec('cmd_vel_stamped', True,
               'read cmd_vel as geometry_msgs/TwistStamped (Jazzy Turtlebot3); false: Twist'),
     ParamSpec('cmd_timeout_s', CMD_TIMEOUT_S,
@@ -134,6 +137,7 @@ class SimSettings:
     status_topic: str
     publish_clock: bool = False
     time_scale: float = 1.0  # [-] simulated seconds per real second
+    robot: RobotSpec = BURGER  # the simulated model (robot_model)
 
 
 def sim_settings(values: dict) -> SimSettings:
@@ -166,7 +170,8 @@ def sim_settings(values: dict) -> SimSettings:
         status_rate_hz=float(values['status_rate_hz']), send_goals=bool(values['send_goals']),
         goal_tolerance=float(values['goal_tolerance']),
         world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'],
-        publish_clock=bool(values['publish_clock']), time_scale=scale)
+        publish_clock=bool(values['publish_clock']), time_scale=scale,
+        robot=robot_spec(values['robot_model']))
 
 
 def odom_pose(start: tuple[float, float, float], pose) -> tuple[float, float, float]:
@@ -219,7 +224,7 @@ class SimEngine:
         self.finished = False
         self.exit_code = 0
         spec = self.world_spec
-        self.robot_spec = BURGER
+        self.robot_spec = s.robot
         lidar = LidarSpec(beams=s.scan_beams, range_min=LDS01_RANGE[0], range_max=LDS01_RANGE[1],
                           noise_std=s.scan_noise_std, no_return=0.0)
         self.world = BatchedWorld(spec.scenario(), robot=self.robot_spec, lidar=lidar,
