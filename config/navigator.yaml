@@ -15,6 +15,7 @@
     apf_tangential: 0.5               # [-] clockwise APF term (not in the paper), 0 = off (the paper's APF)
     apf_goal_radius: 0.6              # [m] the APF fades within this of the goal (not in the paper), 0 = off
     apf_max_shift: 0.3                # [m] cap on one path point's APF push (smaller: straighter paths, closer passes)
+    apf_predict_s: 1.0                # [s] neighbours push the path from where they will be when the robot gets there (not in the paper), 0 = off
     max_lookahead: 0.8                # [m] the follower steers this far ahead where the line keeps d_safe (gnn-rl-apf-lagrangian; not in the paper), 0.3 = off
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
     d_safe: 0.0                       # [m] clearance of every refined segment (Eq. 12), from the robot centre: above the radius; 0 = the model's (burger 0.2, waffle / waffle pi 0.315)

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from gnn_rl_nav.core.apf import apply_apf, repulsion
+from gnn_rl_nav.core.apf import apply_apf, arrival_times, obstacle_velocities, repulsion
 from gnn_rl_nav.core.follower import (
     chord_clearance,
     follow,
@@ -171,3 +171,42 @@ def test_follower__longer_lookahead_applies_behind_the_refinement_only():
         assert NavigatorSettings(method=method).max_lookahead is None
     off = NavigatorSettings(follower=FollowerSettings(max_lookahead=0.3))
     assert not off.chord_lookahead and off.max_lookahead == 0.3
+
+
+def test_apf__a_moving_neighbour_pushes_from_where_it_will_be_when_the_robot_gets_there():
+    # The robot's path runs 1 m straight ahead; a neighbour 0.3 m to its left, at 0.6 m, crosses
+    # away to the left at 0.2 m/s; the LiDAR sees two points of its body and a wall point.
+    path = torch.tensor([[[0.2, 0.0], [0.4, 0.0], [0.6, 0.0], [0.8, 0.0], [1.0, 0.0]]])
+    nbr = torch.tensor([[[0.6, 0.3, 0.0, 0.2]]])  # x, y [m], vx, vy [m/s]
+    nbr_mask = torch.ones(1, 1, dtype=torch.bool)
+    scan = torch.tensor([[[0.6, 0.2], [0.52, 0.25], [1.0, -0.4]]])
+    points = torch.cat((scan, nbr[..., :2]), 1)
+    mask = torch.ones(1, 4, dtype=torch.bool)
+    margin = torch.tensor([[0.0, 0.0, 0.0, 0.105]])
+    vel = obstacle_velocities(points, mask, nbr, nbr_mask, 0.105)
+    # its body's scan points and its centre move with it; the wall does not
+    assert torch.equal(vel[0], torch.tensor([[0.0, 0.2], [0.0, 0.2], [0.0, 0.0], [0.0, 0.2]]))
+    # each point is reached at full speed along the path, capped at the horizon
+    assert torch.allclose(arrival_times(path, 0.2, 3.0), torch.tensor([[1.0, 2.0, 3.0, 3.0, 3.0]]))
+    k = torch.tensor([0.002])
+    static = apply_apf(path, points, mask, k, 0.5, margin, max_shift=1.0)
+    ahead = apply_apf(path, points, mask, k, 0.5, margin, max_shift=1.0, velocities=vel,
+                      v_max=0.22, predict_s=2.0)
+    # The static field pushes the middle of the path off a robot that will long be gone;
+    # the predicted one hardly bends it.
+    assert static[0, 2, 1] < -0.02
+    assert abs(ahead[0, 2, 1].item()) < 0.2 * abs(static[0, 2, 1].item())
+    # One crossing the path (towards the right) is met where it will be: the far points are
+    # pushed harder than by the static field, away from where it crosses.
+    towards = obstacle_velocities(points, mask, nbr * torch.tensor([1.0, 1.0, 1.0, -1.0]),
+                                  nbr_mask, 0.105)
+    early = apply_apf(path, points, mask, k, 0.5, margin, max_shift=1.0, velocities=towards,
+                      v_max=0.22, predict_s=2.0)
+    assert (early[0, 3] - path[0, 3]).norm() > 2 * (static[0, 3] - path[0, 3]).norm()
+    # A state claiming 50 m/s away is taken at the fastest Turtlebot3's speed, no more.
+    rogue = obstacle_velocities(points, mask, nbr * torch.tensor([1.0, 1.0, 1.0, 250.0]),
+                                nbr_mask, 0.105)
+    assert torch.allclose(rogue[0, -1], torch.tensor([0.0, 0.3]))
+    # 0 (or no velocities): the paper's static field
+    assert torch.equal(apply_apf(path, points, mask, k, 0.5, margin, max_shift=1.0,
+                                 velocities=vel, predict_s=0.0), static)

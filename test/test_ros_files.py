@@ -43,6 +43,7 @@ def test_navigator_yaml__values_build_valid_settings():
     assert settings.cmd_vel_stamped is True
     assert settings.navigator.follower.max_lookahead == 0.8  # the yaml's value reaches the core
     assert settings.navigator.apf_max_shift == 0.3
+    assert settings.navigator.apf_predict_s == 1.0
 
 
 def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_units():
@@ -70,6 +71,7 @@ def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_
     ({'comm_radius': 0.0}, 'comm_radius'),
     ({'max_lookahead': 0.2}, 'max_lookahead'),  # below the follower's 0.3 m lookahead
     ({'apf_max_shift': 0.0}, 'apf_max_shift'),
+    ({'apf_predict_s': -1.0}, 'apf_predict_s'),
     ({'d_safe': 0.1}, 'does not clear the robot itself'),  # burger R 0.105 m
     ({'d_safe': 0.2, 'robot_model': 'waffle_pi'}, r'radius 0\.22 m of robot_model waffle_pi'),
 ])

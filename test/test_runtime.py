@@ -87,6 +87,18 @@ def test_apf_and_follower__numpy_is_the_torch_code():
     np.testing.assert_array_equal(faded[:8, 2], path[:8, 2])  # a point on its goal stays
     _close(faded, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, 0.5,
                                 torch.from_numpy(goal), 0.6))
+    # the prediction (apf_predict_s): neighbour velocities, scan points on their bodies
+    t_nbr, t_nmask = torch.from_numpy(obs.nbr), torch.from_numpy(obs.nbr_mask)
+    vel = rt.obstacle_velocities(points, mask, obs.nbr, obs.nbr_mask, 0.105)
+    _close(vel, apf.obstacle_velocities(t[1], t[2], t_nbr, t_nmask, 0.105))
+    assert (np.abs(vel[:, :SPEC.beams]).sum(-1) > 0).sum() >= 20  # scan points on a body
+    for horizon in (1.0, 2.0):
+        ahead = rt.apply_apf(path, points, mask, k_rep, 0.5, margin, 0.3, 0.5, goal, 0.6, vel,
+                             0.22, horizon)
+        assert np.abs(ahead - faded).max() > 1e-3  # the prediction moved something
+        _close(ahead, apf.apply_apf(t[0], t[1], t[2], t[3], 0.5, t[4], 0.3, 0.5,
+                                    torch.from_numpy(goal), 0.6, torch.from_numpy(vel), 0.22,
+                                    horizon))
     short, longer = FollowerSettings(max_lookahead=0.3), FollowerSettings(max_lookahead=0.8)
     for settings in (short, longer, FollowerSettings.waffle()):
         for p in (path, ours, path[:, :1] * 0.1, np.zeros_like(path)):
@@ -148,8 +160,7 @@ def test_pipeline__same_commands_as_torch_over_simulator_episodes(policies, meth
             same += len(got.cmd)
         agree += int((np.abs(full.cmd - want.cmd.numpy()).max(1) <= tolerance).sum())
         rows += len(got.cmd)
-        apf_path = rt.apply_apf(got.path_rl, points, mask, got.k_rep, settings.r_safe, margin,
-                                settings.apf_max_shift, settings.apf_tangential)
+        apf_path = onnx_nav.apf(got.path_rl, got.k_rep, n_obs, points, mask, margin)
         refined += int((np.abs(got.path - apf_path).max((1, 2)) > 1e-4).sum())
     assert rows >= 300
     assert same >= 0.97 * rows, f'the numpy downstream agreed on {same} of {rows} rows'
@@ -174,8 +185,7 @@ def _cluttered(policies, solver):
         want.raw_action.numpy(), want.path_rl.numpy(), want.k_rep.numpy()))
     assert (np.abs(full.path - want.path.numpy()).max((1, 2)) <= 1e-3).mean() >= 0.95
     points, mask, margin = rt.obstacles(n_obs, SPEC, settings.robot_radius)
-    apf_path = rt.apply_apf(got.path_rl, points, mask, got.k_rep, settings.r_safe, margin,
-                            settings.apf_max_shift, settings.apf_tangential)
+    apf_path = onnx_nav.apf(got.path_rl, got.k_rep, n_obs, points, mask, margin)
     moved = np.abs(got.path - apf_path).max((1, 2)) > 1e-4
     assert moved.sum() >= 5, 'too few rows refined: the case proves nothing'
     assert (got.status == want.status.numpy()).all()

@@ -138,15 +138,14 @@ def _policy(method: str, seed: int):
 
 def _needs_refinement(navigator, obs) -> bool:
     """Tell whether the APF path comes closer than d_safe to an obstacle (margin included)."""
-    from gnn_rl_nav.core.apf import apply_apf
     from gnn_rl_nav.core.geometry import path_segments, point_segment_distance
 
     s = navigator.settings
     raw, _ = navigator.policy.act(obs, deterministic=True)
     decoded = navigator.policy.decode(raw)
     points, mask, margin = navigator.obstacles(obs)
-    path = apply_apf(decoded['path'], points, mask, navigator.k_rep(decoded['k_rep']), s.r_safe,
-                     margin, s.apf_max_shift, s.apf_tangential, obs.goal, s.apf_goal_radius)
+    path = navigator.apf(decoded['path'], navigator.k_rep(decoded['k_rep']), obs, points, mask,
+                         margin)
     a, b = path_segments(path)
     d = point_segment_distance(points, a, b) - margin[:, None, :]  # (1, n, M)
     d = d.masked_fill(~mask[:, None, :], math.inf)

@@ -20,7 +20,7 @@ import time
 
 import torch
 
-from gnn_rl_nav.core.apf import apply_apf
+from gnn_rl_nav.core.apf import apply_apf, obstacle_velocities
 from gnn_rl_nav.core.follower import follow
 from gnn_rl_nav.core.observation import ObservationBatch, scan_points
 from gnn_rl_nav.core.policy import GnnPolicy
@@ -100,6 +100,16 @@ class Navigator:
         return (torch.cat((pts, obs.nbr[..., :2]), 1), torch.cat((mask, obs.nbr_mask), 1),
                 torch.cat((margin, nbr_margin), 1))
 
+    def apf(self, path_rl: torch.Tensor, k_rep: torch.Tensor, obs: ObservationBatch,
+            points: torch.Tensor, mask: torch.Tensor, margin: torch.Tensor) -> torch.Tensor:
+        """Move the policy's path by the APF (Eq. 9-10 and the added terms of core/apf.py)."""
+        s = self.settings
+        velocities = None if not s.apf_predict_s else obstacle_velocities(
+            points, mask, obs.nbr, obs.nbr_mask, s.robot_radius)
+        return apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
+                         s.apf_tangential, obs.goal, s.apf_goal_radius, velocities,
+                         s.follower.max_lin_vel, s.apf_predict_s)
+
     def k_rep(self, k_policy: torch.Tensor) -> torch.Tensor:
         s = self.settings
         if s.k_rep_mode == 'fixed':
@@ -139,8 +149,7 @@ class Navigator:
         path = path_rl
         if s.method != 'gnn-rl':
             points, mask, margin = self.obstacles(obs)
-            path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
-                             s.apf_tangential, obs.goal, s.apf_goal_radius)
+            path = self.apf(path_rl, k_rep, obs, points, mask, margin)
             if s.method == 'gnn-rl-apf-lagrangian':
                 if warm_start is not None and (warm_start.shape != path.shape
                                                or not bool(torch.isfinite(warm_start).all())):

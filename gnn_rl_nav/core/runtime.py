@@ -44,11 +44,13 @@ from gnn_rl_nav.core.observation import finite_rows, ObservationSpec
 from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
 from gnn_rl_nav.core.settings import (
     AT_GOAL,
+    BODY_TOLERANCE,
     FollowerSettings,
     INVALID_INPUT,
     NavigatorSettings,
     OK,
     PolicyFileError,
+    PREDICT_MAX_SPEED,
     REFINE_FAILED_STOP,
 )
 
@@ -192,9 +194,11 @@ def obstacles(obs: Observation, spec: ObservationSpec, robot_radius: float
 # -- APF (core/apf.py, Eq. 9-10) -----------------------------------------------------------------
 def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
               r_safe: float, margin: np.ndarray | None = None,
-              min_distance: float = 0.02) -> np.ndarray:
+              min_distance: float = 0.02, moved: np.ndarray | None = None) -> np.ndarray:
     """(B, n, 2) sum of the repulsive forces of Eq. 10 on every path point [m]."""
     diff = path[:, :, None, :] - points[:, None, :, :]  # q - O
+    if moved is not None:  # (B, n, M, 2): the obstacles when the robot reaches each point
+        diff = diff - moved
     centre = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
     d = centre if margin is None else centre - margin[:, None, :]
     d = np.maximum(d, min_distance)
@@ -204,16 +208,48 @@ def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.
     return k_rep[:, None, None] * (mag[..., None] * unit).sum(axis=2)
 
 
+def obstacle_velocities(points: np.ndarray, mask: np.ndarray, nbr: np.ndarray,
+                        nbr_mask: np.ndarray, radius: float) -> np.ndarray:
+    """Return (B, S + K, 2) obstacle velocities [m/s], as :func:`core.apf.obstacle_velocities`."""
+    k = nbr.shape[1]
+    s = points.shape[1] - k
+    vel = nbr[..., 2:4]
+    speed = np.sqrt(np.square(vel).sum(-1, keepdims=True))
+    vel = vel * (PREDICT_MAX_SPEED / np.maximum(speed, PREDICT_MAX_SPEED))
+    vel = np.where(nbr_mask[..., None], vel, 0.0).astype(points.dtype)
+    if k == 0 or s == 0:
+        return np.concatenate((np.zeros_like(points[:, :s]), vel), 1)
+    rel = points[:, :s, None, :] - nbr[:, None, :, :2]
+    d = np.where(nbr_mask[:, None, :], np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2), np.inf)
+    idx = d.argmin(axis=2)  # (B, S): the nearest neighbour of each scan point
+    body = (np.take_along_axis(d, idx[..., None], 2)[..., 0] <= radius + BODY_TOLERANCE) \
+        & mask[:, :s]
+    scan_vel = np.take_along_axis(vel, idx[..., None], 1)
+    return np.concatenate((np.where(body[..., None], scan_vel, 0.0).astype(points.dtype), vel), 1)
+
+
+def arrival_times(path: np.ndarray, v_max: float, horizon: float) -> np.ndarray:
+    """(B, n) [s] when the robot reaches each path point at ``v_max``, capped at ``horizon``."""
+    step = np.diff(path, axis=1, prepend=np.zeros_like(path[:, :1]))
+    return np.minimum(np.sqrt(np.square(step).sum(-1)).cumsum(1) / v_max, horizon)
+
+
 def apply_apf(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
               r_safe: float, margin: np.ndarray | None = None,
               max_shift: float = 0.3, tangential: float = 0.0, goal: np.ndarray | None = None,
-              goal_radius: float = 0.0) -> np.ndarray:
+              goal_radius: float = 0.0, velocities: np.ndarray | None = None,
+              v_max: float = 0.22, predict_s: float = 0.0) -> np.ndarray:
     """
     Move the path by the APF, its goal factor and clockwise term; shifts capped at ``max_shift``.
 
-    As :func:`gnn_rl_nav.core.apf.apply_apf` (``goal``: (B, 2) robot frame [m]).
+    As :func:`gnn_rl_nav.core.apf.apply_apf` (``goal``: (B, 2) robot frame [m]; ``velocities``
+    (B, M, 2) [m/s] of :func:`obstacle_velocities` for ``predict_s`` [s]).
     """
-    shift = repulsion(path, points, mask, k_rep, r_safe, margin)
+    moved = None
+    if predict_s > 0.0 and velocities is not None:
+        moved = (arrival_times(path, v_max, predict_s)[:, :, None, None]
+                 * velocities[:, None, :, :]).astype(path.dtype)
+    shift = repulsion(path, points, mask, k_rep, r_safe, margin, moved=moved)
     if goal_radius > 0.0 and goal is not None:
         rho = np.sqrt(np.square(path - goal[:, None, :]).sum(-1, keepdims=True))
         shift = shift * np.square(np.minimum(rho / goal_radius, 1.0))
@@ -352,6 +388,16 @@ class OnnxNavigator:
         clear = np.asarray(clearance, dtype=path.dtype).reshape(len(path))
         return refined, clear >= -refiner.problem.feas_tol
 
+    def apf(self, path_rl: np.ndarray, k_rep: np.ndarray, obs: Observation, points: np.ndarray,
+            mask: np.ndarray, margin: np.ndarray) -> np.ndarray:
+        """Move the policy's path by the APF (``Navigator.apf``'s rules)."""
+        s = self.settings
+        velocities = None if not s.apf_predict_s else obstacle_velocities(
+            points, mask, obs.nbr, obs.nbr_mask, s.robot_radius)
+        return apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
+                         s.apf_tangential, obs.goal, s.apf_goal_radius, velocities,
+                         s.follower.max_lin_vel, s.apf_predict_s)
+
     def act(self, obs: Observation, network: tuple | None = None) -> ArrayDecision:
         """
         Decide the command of every robot of the batch (``Navigator.act``'s rules).
@@ -374,8 +420,7 @@ class OnnxNavigator:
         path = path_rl
         if s.method != 'gnn-rl':
             points, mask, margin = obstacles(obs, self.policy.config.obs, s.robot_radius)
-            path = apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
-                             s.apf_tangential, obs.goal, s.apf_goal_radius)
+            path = self.apf(path_rl, k_rep, obs, points, mask, margin)
             if s.method == 'gnn-rl-apf-lagrangian':
                 path, feasible = self.refine(path, points, mask, margin)
                 status[~feasible & (status == _OK)] = _REFINE_FAILED_STOP

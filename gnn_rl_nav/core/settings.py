@@ -84,6 +84,15 @@ def default_policy_file(method: str) -> str:
     return 'gnn-rl.pt' if method == 'gnn-rl' else 'gnn-rl-apf.pt'
 
 
+#: [m] a scan point within a neighbour's radius plus this of its reported centre is taken for the
+#: neighbour's body by the APF's prediction (``apf_predict_s``, core/apf.py): the fleet state is
+#: ~0.1 s old (2 cm at the burger's top speed) and the LDS-01 is ~1 cm noisy.
+BODY_TOLERANCE = 0.08
+#: [m/s] the prediction takes no neighbour faster than this (the fastest Turtlebot3, the waffle,
+#: drives 0.26 m/s): a state that claims to race away cannot hide its robot from the APF.
+PREDICT_MAX_SPEED = 0.3
+
+
 @dataclass(frozen=True)
 class NavigatorSettings:
     """Pipeline settings; every field is also a ROS parameter of the navigator node."""
@@ -100,6 +109,9 @@ class NavigatorSettings:
     apf_tangential: float = 0.5  # [-] clockwise term of the APF (core/apf.py; not in the paper)
     # [m] the APF fades within this of the goal (core/apf.py, after Ge and Cui; not in the paper)
     apf_goal_radius: float = 0.6
+    # [s] neighbours push the path from where they will be when the robot gets there, up to this
+    # far ahead (core/apf.py; not in the paper); 0 = off (the paper's static field)
+    apf_predict_s: float = 1.0
     # a stalled robot with a remembered wall across its way detours round it (core/detour.py;
     # not in the paper)
     detour: bool = True
@@ -119,7 +131,8 @@ class NavigatorSettings:
                   ('goal_tolerance', self.goal_tolerance > 0, '> 0 [m]'),
                   ('apf_max_shift', self.apf_max_shift > 0, '> 0 [m]'),
                   ('apf_tangential', 0 <= self.apf_tangential <= 2, 'in [0, 2] [-]'),
-                  ('apf_goal_radius', 0 <= self.apf_goal_radius <= 5, 'in [0, 5] [m]'))
+                  ('apf_goal_radius', 0 <= self.apf_goal_radius <= 5, 'in [0, 5] [m]'),
+                  ('apf_predict_s', 0 <= self.apf_predict_s <= 10, 'in [0, 10] [s]'))
         for name, ok, need in checks:
             if not ok:
                 raise ValueError(f'{name} must be {need}, got {getattr(self, name)}')

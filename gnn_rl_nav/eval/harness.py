@@ -221,9 +221,10 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
 
 
 # Result fields of the navigator's defaults that a pipeline row ran with (core/detour.py, the
-# APF's clockwise term and goal factor, the follower's longer lookahead): the arena's and
-# reproduce's row caches compare them.
-PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius', 'max_lookahead')
+# APF's clockwise term, goal factor and prediction, the follower's longer lookahead): the
+# arena's and reproduce's row caches compare them.
+PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius', 'apf_predict_s',
+                           'max_lookahead')
 
 
 def pipeline_defaults(policy_file, method: str = 'gnn-rl-apf-lagrangian') -> dict:

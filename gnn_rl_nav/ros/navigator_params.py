@@ -69,6 +69,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('apf_max_shift', _NAV.apf_max_shift,
               'cap on the APF displacement of one path point: smaller bends the paths less '
               'and passes the neighbours closer [m]', 0.0, 1.0),
+    ParamSpec('apf_predict_s', _NAV.apf_predict_s,
+              'the APF pushes the path from where each neighbour (its fleet state and the scan '
+              'points on its body) will be when the robot reaches each path point at full '
+              "speed, up to this far ahead (not in the paper); 0 = the paper's static field [s]",
+              0.0, 10.0),
     ParamSpec('max_lookahead', _NAV.follower.max_lookahead,
               'the follower steers at the point this far along the path where the straight '
               'line to it keeps d_safe from every scan point and neighbour (else nearer, down '
@@ -298,7 +303,7 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         d_safe=check_d_safe(float(values['d_safe']) or model_d_safe(robot.radius), robot.radius,
                             model),
         apf_tangential=values['apf_tangential'], apf_goal_radius=values['apf_goal_radius'],
-        apf_max_shift=values['apf_max_shift'],
+        apf_max_shift=values['apf_max_shift'], apf_predict_s=values['apf_predict_s'],
         detour=values['detour'],
         refine_solver=values['refine_solver'], robot_radius=robot.radius,
         goal_tolerance=values['goal_tolerance'], follower=follower)
