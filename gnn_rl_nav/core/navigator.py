@@ -104,8 +104,9 @@ class Navigator:
             points: torch.Tensor, mask: torch.Tensor, margin: torch.Tensor) -> torch.Tensor:
         """Move the policy's path by the APF (Eq. 9-10 and the added terms of core/apf.py)."""
         s = self.settings
-        velocities = None if not s.apf_predict_s else obstacle_velocities(
-            points, mask, obs.nbr, obs.nbr_mask, s.robot_radius)
+        velocities = None  # no neighbour: nothing moves (the same path, less work)
+        if s.apf_predict_s and bool(obs.nbr_mask.any()):
+            velocities = obstacle_velocities(points, mask, obs.nbr, obs.nbr_mask, s.robot_radius)
         return apply_apf(path_rl, points, mask, k_rep, s.r_safe, margin, s.apf_max_shift,
                          s.apf_tangential, obs.goal, s.apf_goal_radius, velocities,
                          s.follower.max_lin_vel, s.apf_predict_s)
