@@ -9,40 +9,44 @@ rosbag2_bagfile_information:
       start\":[4.0,2.0,1.570797],\"goal\":[4.0,6.0]}],\"circles\":[],\"boxes\":[]},\"\
       world_file\":\"/work/main/config/worlds/circle4_small.yaml\",\"method\":\"gnn-rl-apf-lagrangian\"\
       ,\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\":\"ff46796e5cb533db51d75e4a0ecef66c60db93a10b7513b2e0146fe25f7c6c3b\"\
-      ,\"navigator_params\":{\"method\":\"gnn-rl-apf-lagrangian\"},\"robots\":[{\"\
-      name\":\"tb3_0\",\"initial_pose\":[6.0,4.0,-3.141593],\"goal\":[2.0,4.0]},{\"\
-      name\":\"tb3_1\",\"initial_pose\":[4.0,6.0,-1.570796],\"goal\":[4.0,2.0]},{\"\
-      name\":\"tb3_2\",\"initial_pose\":[2.0,4.0,0.0],\"goal\":[6.0,4.0]},{\"name\"\
-      :\"tb3_3\",\"initial_pose\":[4.0,2.0,1.570797],\"goal\":[4.0,6.0]}],\"commands\"\
-      :[\"/work/main/.venv/bin/fake_robot --ros-args -r __node:=fake_world -p mode:=sim
-      -p world:=/work/main/config/worlds/circle4_small.yaml -p send_goals:=false\"\
-      ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0 --params-file /work/main/config/navigator.yaml
-      -p 'initial_pose:=[6.0,4.0,-3.141593]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_1 --params-file /work/main/config/navigator.yaml
-      -p 'initial_pose:=[4.0,6.0,-1.570796]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_2 --params-file /work/main/config/navigator.yaml
-      -p 'initial_pose:=[2.0,4.0,0.0]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ,\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_3 --params-file /work/main/config/navigator.yaml
-      -p 'initial_pose:=[4.0,2.0,1.570797]' -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1798054226.077}"
+      ,\"navigator_params\":{\"method\":\"gnn-rl-apf-lagrangian\",\"robot_model\"\
+      :\"burger\"},\"robots\":[{\"name\":\"tb3_0\",\"initial_pose\":[6.0,4.0,-3.141593],\"\
+      goal\":[2.0,4.0]},{\"name\":\"tb3_1\",\"initial_pose\":[4.0,6.0,-1.570796],\"\
+      goal\":[4.0,2.0]},{\"name\":\"tb3_2\",\"initial_pose\":[2.0,4.0,0.0],\"goal\"\
+      :[6.0,4.0]},{\"name\":\"tb3_3\",\"initial_pose\":[4.0,2.0,1.570797],\"goal\"\
+      :[4.0,6.0]}],\"commands\":[\"/work/main/.venv/bin/fake_robot --ros-args -r __node:=fake_world
+      -p mode:=sim -p world:=/work/main/config/worlds/circle4_small.yaml -p send_goals:=false
+      -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
+      --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[6.0,4.0,-3.141593]'
+      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
+      -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_1
+      --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[4.0,6.0,-1.570796]'
+      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
+      -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_2
+      --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
+      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
+      -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_3
+      --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[4.0,2.0,1.570797]'
+      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
+      -p robot_model:=burger\"],\"recorded_unix_s\":1798078034.595}"
   duration:
-    nanoseconds: 22676360726
+    nanoseconds: 27002348957
   files:
   - duration:
-      nanoseconds: 22676360726
-    message_count: 6067
+      nanoseconds: 27002348957
+    message_count: 7113
     path: circle4_small.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798054226401598578
-  message_count: 6067
+      nanoseconds_since_epoch: 1798078034815563209
+  message_count: 7113
   relative_file_paths:
   - circle4_small.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798054226401598578
+    nanoseconds_since_epoch: 1798078034815563209
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 113
+  - message_count: 135
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -65,7 +69,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 454
+  - message_count: 535
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -88,7 +92,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 215
+  - message_count: 248
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -134,7 +138,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 215
+  - message_count: 247
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -157,7 +161,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 230
+  - message_count: 272
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -180,7 +184,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 113
+  - message_count: 134
     topic_metadata:
       name: /tb3_1/scan
       offered_qos_profiles:
@@ -203,7 +207,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 453
+  - message_count: 535
     topic_metadata:
       name: /tb3_1/odom
       offered_qos_profiles:
@@ -226,7 +230,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 218
+  - message_count: 241
     topic_metadata:
       name: /tb3_1/cmd_vel
       offered_qos_profiles:
@@ -272,7 +276,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 218
+  - message_count: 240
     topic_metadata:
       name: /tb3_1/plan
       offered_qos_profiles:
@@ -295,7 +299,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 232
+  - message_count: 274
     topic_metadata:
       name: /tb3_1/navigator/status
       offered_qos_profiles:
@@ -318,7 +322,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 113
+  - message_count: 134
     topic_metadata:
       name: /tb3_2/scan
       offered_qos_profiles:
@@ -341,7 +345,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 452
+  - message_count: 534
     topic_metadata:
       name: /tb3_2/odom
       offered_qos_profiles:
@@ -364,7 +368,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 218
+  - message_count: 259
     topic_metadata:
       name: /tb3_2/cmd_vel
       offered_qos_profiles:
@@ -410,7 +414,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 218
+  - message_count: 259
     topic_metadata:
       name: /tb3_2/plan
       offered_qos_profiles:
@@ -433,7 +437,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 230
+  - message_count: 276
     topic_metadata:
       name: /tb3_2/navigator/status
       offered_qos_profiles:
@@ -456,7 +460,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 113
+  - message_count: 135
     topic_metadata:
       name: /tb3_3/scan
       offered_qos_profiles:
@@ -479,7 +483,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 451
+  - message_count: 533
     topic_metadata:
       name: /tb3_3/odom
       offered_qos_profiles:
@@ -502,7 +506,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 217
+  - message_count: 251
     topic_metadata:
       name: /tb3_3/cmd_vel
       offered_qos_profiles:
@@ -548,7 +552,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 217
+  - message_count: 250
     topic_metadata:
       name: /tb3_3/plan
       offered_qos_profiles:
@@ -571,7 +575,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 229
+  - message_count: 271
     topic_metadata:
       name: /tb3_3/navigator/status
       offered_qos_profiles:
@@ -594,7 +598,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 914
+  - message_count: 1074
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -662,7 +666,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 230
+  - message_count: 272
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

@@ -7,31 +7,32 @@ rosbag2_bagfile_information:
       :[[4.0,4.0,0.3]],\"boxes\":[]},\"world_file\":\"/work/main/config/worlds/single.yaml\"\
       ,\"method\":\"gnn-rl-apf-lagrangian\",\"policy\":\"gnn-rl-apf.pt\",\"policy_sha256\"\
       :\"ff46796e5cb533db51d75e4a0ecef66c60db93a10b7513b2e0146fe25f7c6c3b\",\"navigator_params\"\
-      :{\"method\":\"gnn-rl-apf-lagrangian\"},\"robots\":[{\"name\":\"tb3_0\",\"initial_pose\"\
-      :[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"commands\":[\"/work/main/.venv/bin/fake_robot
-      --ros-args -r __node:=fake_world -p mode:=sim -p world:=/work/main/config/worlds/single.yaml
-      -p send_goals:=false\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
+      :{\"method\":\"gnn-rl-apf-lagrangian\",\"robot_model\":\"burger\"},\"robots\"\
+      :[{\"name\":\"tb3_0\",\"initial_pose\":[2.0,4.0,0.0],\"goal\":[6.0,4.0]}],\"\
+      commands\":[\"/work/main/.venv/bin/fake_robot --ros-args -r __node:=fake_world
+      -p mode:=sim -p world:=/work/main/config/worlds/single.yaml -p send_goals:=false
+      -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
-      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt\"\
-      ],\"recorded_unix_s\":1798054259.522}"
+      -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
+      -p robot_model:=burger\"],\"recorded_unix_s\":1798078068.585}"
   duration:
-    nanoseconds: 19921972451
+    nanoseconds: 20069469869
   files:
   - duration:
-      nanoseconds: 19921972451
-    message_count: 1486
+      nanoseconds: 20069469869
+    message_count: 1491
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798054259797403731
-  message_count: 1486
+      nanoseconds_since_epoch: 1798078068809155076
+  message_count: 1491
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798054259797403731
+    nanoseconds_since_epoch: 1798078068809155076
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 100
+  - message_count: 101
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -54,7 +55,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 399
+  - message_count: 402
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -77,7 +78,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 190
+  - message_count: 191
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -123,7 +124,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 190
+  - message_count: 189
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -192,7 +193,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 202
+  - message_count: 203
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:
