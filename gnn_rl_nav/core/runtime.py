@@ -222,8 +222,7 @@ def obstacle_velocities(points: np.ndarray, mask: np.ndarray, nbr: np.ndarray,
     rel = points[:, :s, None, :] - nbr[:, None, :, :2]
     d = np.where(nbr_mask[:, None, :], np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2), np.inf)
     idx = d.argmin(axis=2)  # (B, S): the nearest neighbour of each scan point
-    body = (np.take_along_axis(d, idx[..., None], 2)[..., 0] <= radius + BODY_TOLERANCE) \
-        & mask[:, :s]
+    body = (d.min(axis=2) <= radius + BODY_TOLERANCE) & mask[:, :s]
     scan_vel = np.take_along_axis(vel, idx[..., None], 1)
     return np.concatenate((np.where(body[..., None], scan_vel, 0.0).astype(points.dtype), vel), 1)
 
