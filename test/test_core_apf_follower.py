@@ -7,7 +7,9 @@ import torch
 
 from gnn_rl_nav.core.apf import apply_apf, arrival_times, obstacle_velocities, repulsion
 from gnn_rl_nav.core.follower import (
+    arc_positions,
     chord_clearance,
+    creep_guard,
     follow,
     FollowerSettings,
     lookahead_point,
@@ -171,6 +173,102 @@ def test_follower__longer_lookahead_applies_behind_the_refinement_only():
         assert NavigatorSettings(method=method).max_lookahead is None
     off = NavigatorSettings(follower=FollowerSettings(max_lookahead=0.3))
     assert not off.chord_lookahead and off.max_lookahead == 0.3
+    # the creep guard goes with the same obstacles: behind the refinement only
+    assert off.follower_obstacles and off.guard_horizon == FollowerSettings().guard_horizon
+    bare = NavigatorSettings(follower=FollowerSettings(max_lookahead=0.3, guard_horizon=0.0))
+    assert not bare.follower_obstacles
+    assert not NavigatorSettings(method='gnn-rl-apf').follower_obstacles
+    assert NavigatorSettings(method='gnn-rl-apf').guard_horizon is None
+
+
+def _wall(y: float, x0: float = -1.0, x1: float = 1.0, step: float = 0.01):
+    """Scan points of a straight wall along x at ``y``, with d_safe 0.2 m each."""
+    xs = torch.arange(x0, x1, step)
+    points = torch.stack((xs, torch.full_like(xs, y)), -1)[None]
+    return points, torch.ones(1, len(xs), dtype=torch.bool), torch.full((1, len(xs)), 0.2)
+
+
+def test_follower__arc_positions_are_the_unicycle_arc():
+    v, w = torch.tensor([0.2, 0.2, 0.0]), torch.tensor([0.0, 2.0, 2.0])
+    ends = arc_positions(v, w, [0.5, 1.0])
+    assert ends[0, 1].tolist() == pytest.approx([0.2, 0.0], abs=1e-6)  # straight
+    # a quarter-ish turn: radius v / w = 0.1 m, 2 rad after 1 s
+    assert ends[1, 1].tolist() == pytest.approx([0.1 * math.sin(2.0), 0.1 * (1 - math.cos(2.0))],
+                                                abs=1e-6)
+    assert ends[2].abs().max().item() == 0.0  # turning in place moves nowhere
+
+
+def test_follower__inside_d_safe_it_turns_before_it_creeps_nearer():
+    # A wall corner 0.15 m ahead-left (inside d_safe 0.2 m) and a path that leaves to the left:
+    # pure pursuit would drive forward into the corner while it turns; the guard turns first.
+    corner = (torch.tensor([[[0.14, 0.05]]]), torch.tensor([[True]]), torch.tensor([[0.2]]))
+    path = torch.tensor([[[0.1, 0.2], [0.15, 0.4], [0.2, 0.6], [0.25, 0.8], [0.3, 1.0]]])
+    s = FollowerSettings()
+    free = follow(path, s)[0]
+    guarded = follow(path, s, corner)[0]
+    assert free[0].item() > 0.02  # what the follower did without it
+    assert guarded[0].item() == 0.0 and guarded[1].item() == pytest.approx(free[1].item())
+    # once it faces away from the corner it drives again at the follower's speed
+    behind = (torch.tensor([[[-0.14, 0.05]]]), corner[1], corner[2])
+    straight = torch.tensor([[[0.2 * i, 0.0] for i in range(1, 6)]])
+    assert follow(straight, s, behind)[0].tolist() == pytest.approx([s.max_lin_vel, 0.0])
+    # the pursued point nearly straight ahead, past a corner the path leaves sideways: pure
+    # pursuit would barely turn and the guard would not let it drive (stuck); it turns to the
+    # path's first point, whose segment the refinement keeps from coming nearer
+    ahead = (torch.tensor([[[0.15, 0.02]]]), corner[1], corner[2])
+    side = torch.tensor([[[0.0, 0.05], [0.25, 0.05], [0.5, 0.05], [0.75, 0.05], [1.0, 0.05]]])
+    assert abs(follow(side, s)[0, 1].item()) < 1.0
+    assert follow(side, s, ahead)[0].tolist() == pytest.approx([0.0, s.max_ang_vel])
+    # off (guard_horizon 0): pure pursuit as before
+    off = FollowerSettings(guard_horizon=0.0)
+    assert follow(path, off, corner)[0].tolist() == pytest.approx(free.tolist())
+
+
+def test_follower__the_guard_lets_a_robot_drive_along_a_wall_inside_d_safe():
+    straight = torch.tensor([[[0.2 * i, 0.0] for i in range(1, 6)]])
+    s = FollowerSettings()
+    near = _wall(-0.15)  # 0.15 m to the right, inside d_safe: along it, nothing comes nearer
+    assert follow(straight, s, near)[0].tolist() == pytest.approx([s.max_lin_vel, 0.0])
+    far = _wall(-0.5)  # outside d_safe: not guarded at all, even when turning towards it
+    right = torch.tensor([[[0.1, -0.1 * i] for i in range(1, 6)]])
+    assert follow(right, s, far)[0].tolist() == pytest.approx(follow(right, s)[0].tolist())
+    # turning towards the near wall: no forward speed, it turns to the path's first point
+    bend = torch.tensor([[[0.2, -0.05], [0.35, -0.15], [0.5, -0.3], [0.6, -0.45], [0.7, -0.6]]])
+    free, guarded = follow(bend, s)[0], follow(bend, s, near)[0]
+    assert free[0].item() > 0.1 and guarded[0].item() == 0.0
+    assert guarded[1].item() == pytest.approx(3.0 * math.atan2(-0.05, 0.2), rel=1e-5)
+    # a masked wall is no wall
+    masked = (near[0], torch.zeros_like(near[1]), near[2])
+    off = FollowerSettings(guard_horizon=0.0)
+    assert torch.allclose(follow(bend, s, masked), follow(bend, off, masked))
+
+
+def test_follower__the_guard_keeps_the_worst_clearance_it_started_with():
+    # Any command, any point cloud: a guarded row never ends its arc nearer than it started.
+    gen = torch.Generator().manual_seed(3)
+    b, m = 256, 12
+    points = (torch.rand(b, m, 2, generator=gen) - 0.5) * 0.6
+    mask = torch.rand(b, m, generator=gen) > 0.2
+    required = torch.full((b, m), 0.2)
+    cmd = torch.stack((torch.rand(b, generator=gen) * 0.22,
+                       (torch.rand(b, generator=gen) - 0.5) * 5.68), -1)
+    guarded = creep_guard(cmd, points, mask, required, 0.2)
+    assert (guarded[:, 1] == cmd[:, 1]).all() and (guarded[:, 0] <= cmd[:, 0]).all()
+
+    def worst(pos):
+        gap = torch.linalg.vector_norm(points - pos[:, None], dim=-1) - required
+        return torch.where(mask, gap, math.inf).amin(-1)
+
+    start = worst(torch.zeros(b, 2))
+    inside = start < 0
+    assert inside.sum() > 50 and (guarded[~inside] == cmd[~inside]).all()
+    cut = guarded[:, 0] < cmd[:, 0]
+    assert cut.sum() > 20  # the random commands of many inside rows were cut
+    for t in (0.1, 0.2):
+        end = arc_positions(guarded[:, 0], guarded[:, 1], [t])[:, 0]
+        assert (worst(end)[inside] >= start[inside] - 1e-3 - 1e-6).all()
+    with pytest.raises(ValueError, match='guard_horizon'):
+        FollowerSettings(guard_horizon=-0.1)
 
 
 def test_apf__a_moving_neighbour_pushes_from_where_it_will_be_when_the_robot_gets_there():

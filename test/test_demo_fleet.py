@@ -14,7 +14,7 @@ from ros_helpers import isolated_domain
 
 from gnn_rl_nav import cli
 from gnn_rl_nav.apps import demo
-from gnn_rl_nav.apps.fleet import file_sha256, RUN_KEY
+from gnn_rl_nav.apps.fleet import file_sha256, FleetConfig, run_fleet, RUN_KEY
 from gnn_rl_nav.ros.bag import BagReader
 
 ROBOT_TOPICS = ('scan', 'odom', 'cmd_vel', 'goal_pose', 'plan', 'navigator/status')
@@ -94,6 +94,19 @@ def test_demo__a_waffle_pi_fleet_keeps_its_larger_body_clear(domain, tmp_path, s
     # body reach past the clearance the refinement keeps).
     m = _completed_circle4(tmp_path / 'demo', capsys, '--robot-model', 'waffle_pi')
     assert m['min_separation_m'] > 0.44
+
+
+def test_fleet__a_start_that_times_out_says_what_the_dds_graph_holds(domain, tmp_path,
+                                                                      untrained_policy):
+    # 0.3 s is too short for any process to import rclpy and torch: the start times out, and
+    # the reason says which status topics have a publisher (none yet) and what did not parse,
+    # so that a start-up fault in CI (a process up but not discovered) can be told apart.
+    result = run_fleet(FleetConfig(world='room2', policy=untrained_policy, start_timeout_s=0.3,
+                                   log_dir=tmp_path / 'logs', quiet=True))
+    assert result.outcome == 'start failed', result.reason
+    assert 'no status after' in result.reason
+    assert 'of 3 status topics have a publisher in the DDS graph' in result.reason
+    assert 'statuses did not parse' in result.reason
 
 
 def test_demo_and_record__user_mistakes_are_one_line_and_exit_2(tmp_path, capsys):

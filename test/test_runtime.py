@@ -113,6 +113,14 @@ def test_apf_and_follower__numpy_is_the_torch_code():
         got = rt.follow(p, longer, chords)
         _close(got, follower.follow(torch.from_numpy(p), longer, t_chords))
         assert np.abs(got - rt.follow(p, short, chords)).max() > 1e-3  # it chose a farther point
+    # the creep guard (guard_horizon): rows inside d_safe of a near point are cut alike
+    near = points * 0.25  # every obstacle point four times nearer: many rows inside d_safe
+    t_near = (torch.from_numpy(near), torch.from_numpy(mask), torch.from_numpy(required))
+    for p in (path, ours):
+        got = rt.follow(p, longer, (near, mask, required))
+        _close(got, follower.follow(torch.from_numpy(p), longer, t_near))
+        unguarded = rt.follow(p, FollowerSettings(guard_horizon=0.0), (near, mask, required))
+        assert (got[:, 0] < unguarded[:, 0] - 1e-3).sum() >= 5  # the guard cut some speeds
 
 
 @pytest.mark.parametrize('method, solver', [('gnn-rl', 'sqp'), ('gnn-rl-apf', 'sqp'),

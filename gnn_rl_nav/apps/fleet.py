@@ -216,6 +216,21 @@ class FleetMonitor(Participant):
         with self.lock:
             self.nav_history[name].append((time.monotonic(), status))
 
+    def status_diagnosis(self) -> str:
+        """
+        Say what the monitor sees of the status topics, for a start that timed out.
+
+        Whether the publishers exist in the DDS graph (a process up but not discovered is
+        another fault than one that never publishes) and how many statuses did not parse.
+        """
+        topics = ['/fake_world/status'] + [f'/{n}/navigator/status' for n in self.nav_history]
+        counts = {t: self.node.count_publishers(t) for t in topics}
+        silent = [t for t, n in counts.items() if n == 0]
+        found = len(counts) - len(silent)
+        text = f' ({found} of {len(counts)} status topics have a publisher in the DDS graph'
+        text += f"; none on {', '.join(silent)}" if silent else ''
+        return text + f'; {self.bad_messages} statuses did not parse)'
+
     def world(self) -> WorldStatus | None:
         with self.lock:
             return self.world_history[-1] if self.world_history else None
@@ -378,7 +393,8 @@ def _wait_for_start(cfg: FleetConfig, plan: _Plan, run: _Run) -> tuple[str, str]
         if time.monotonic() > deadline:
             waiting = [n for n in plan.spec.names if n not in reported]
             return 'start failed', (f'no status after {time.monotonic() - run.t_start:.0f} s '
-                                    f"from {', '.join(waiting) or 'the fake world'}")
+                                    f"from {', '.join(waiting) or 'the fake world'}"
+                                    f'{run.monitor.status_diagnosis()}')
         time.sleep(0.05)
 
 

@@ -7,6 +7,13 @@ length ``lookahead`` along the path (its end if the path is shorter). The headin
 ``max_lin_vel * max(cos alpha, 0)^2``, scaled down when the path is shorter than ``lookahead``
 (a short path is the policy's way to slow down) so the robot turns in place toward a target
 behind it. Batched over robots; never reverses.
+
+Behind the refinement the follower also gets the obstacle points. A robot already inside its
+required clearance (the refinement lets the path's first segment come as close as the robot
+already is, so that it can leave) could still creep nearer: the pure-pursuit arc starts along
+the heading, not along that segment. :func:`creep_guard` cuts the forward speed until the arc
+of the next ``guard_horizon`` seconds keeps the worst clearance where it is; the robot turns
+first (not in the paper).
 """
 
 from __future__ import annotations
@@ -15,7 +22,11 @@ import math
 
 import torch
 
-from gnn_rl_nav.core.settings import FollowerSettings  # noqa: F401 - defined there
+from gnn_rl_nav.core.settings import (
+    FollowerSettings,  # noqa: F401 - defined there
+    GUARD_FRACTIONS,
+    GUARD_TOLERANCE,
+)
 
 
 def points_along(path: torch.Tensor, lookaheads: list[float]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -92,13 +103,70 @@ def pursued_point(path: torch.Tensor, settings: FollowerSettings,
     return torch.where(clear.any(1)[:, None], chosen, along[:, -1]), total
 
 
+def arc_positions(v: torch.Tensor, w: torch.Tensor, times: list[float]) -> torch.Tensor:
+    """
+    Robot-frame positions (..., T, 2) [m] after driving (v [m/s], w [rad/s]) for ``times`` [s].
+
+    The exact unicycle arc from the origin along +x: the chord v t sinc(w t / 2) along the
+    mid-arc heading w t / 2 (the simulator's step, sim/world.py).
+    """
+    t = torch.tensor(times, dtype=v.dtype, device=v.device)
+    half = 0.5 * w[..., None] * t
+    chord = v[..., None] * t * torch.sinc(half / math.pi)
+    return torch.stack((chord * torch.cos(half), chord * torch.sin(half)), dim=-1)
+
+
+def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
+                required: torch.Tensor, horizon: float, leave: torch.Tensor | None = None,
+                settings: FollowerSettings | None = None) -> torch.Tensor:
+    """
+    Cut the forward speed of robots inside their required clearance that would creep nearer.
+
+    A row whose worst slack ``min_m (||p_m|| - required_m)`` is negative keeps the largest of
+    :data:`GUARD_FRACTIONS` of its speed whose arc (at half and all of ``horizon`` [s]) keeps that
+    worst slack (within :data:`GUARD_TOLERANCE`), else 0: it turns in place (which moves a disc
+    robot nowhere), towards ``leave`` where given. Other rows are unchanged.
+
+    :param cmd: (B, 2) (v [m/s], w [rad/s]); ``points`` (B, M, 2) [m], ``mask`` (B, M),
+        ``required`` (B, M) [m] as for :func:`chord_clearance`.
+    :param leave: (B, 2) the path's first point [m]: the refinement keeps its segment from
+        coming nearer than the robot already is, so a robot that may not drive turns to it (the
+        pursued point can lie straight ahead, nearer the obstacle, where pure pursuit would
+        neither turn nor drive); needs ``settings`` for the heading gain and turn limit.
+    :return: (B, 2) the guarded commands.
+    """
+    if horizon <= 0 or points.shape[1] == 0:
+        return cmd
+    far = torch.full_like(required, math.inf)
+    now = torch.where(mask, torch.linalg.vector_norm(points, dim=-1) - required, far).amin(-1)
+    inside = now < 0.0  # (B,)
+    if not bool(inside.any()):
+        return cmd
+    fractions = torch.tensor(GUARD_FRACTIONS, dtype=cmd.dtype, device=cmd.device)
+    v = cmd[:, 0:1] * fractions  # (B, F)
+    ends = arc_positions(v, cmd[:, 1:2].expand_as(v), [0.5 * horizon, horizon])  # (B, F, T, 2)
+    gap = torch.linalg.vector_norm(points[:, None, None] - ends[:, :, :, None], dim=-1)
+    after = torch.where(mask[:, None, None], gap - required[:, None, None], math.inf)
+    keeps = after.amin(-1).amin(-1) >= (now - GUARD_TOLERANCE)[:, None]  # (B, F)
+    first = keeps.to(torch.int8).argmax(1)  # the fastest that keeps it
+    chosen = torch.where(keeps.any(1), v.gather(1, first[:, None])[:, 0], torch.zeros_like(now))
+    guarded = cmd.clone()
+    guarded[:, 0] = torch.where(inside, chosen, cmd[:, 0])
+    if leave is not None:
+        blocked = inside & ~keeps.any(1)
+        turn = (settings.k_heading * torch.atan2(leave[:, 1], leave[:, 0])).clamp(
+            -settings.max_ang_vel, settings.max_ang_vel)
+        guarded[:, 1] = torch.where(blocked, turn, cmd[:, 1])
+    return guarded
+
+
 def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
            obstacles: tuple | None = None) -> torch.Tensor:
     """
     (B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s]).
 
     :param obstacles: (points, mask, required clearance) for :func:`pursued_point`'s longer
-        lookahead; None: the point at ``lookahead``.
+        lookahead and :func:`creep_guard`; None: the point at ``lookahead``, no guard.
     """
     target, total = pursued_point(path, settings, obstacles)
     alpha = torch.atan2(target[:, 1], target[:, 0])
@@ -106,4 +174,7 @@ def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
     w = (settings.k_heading * alpha).clamp(-settings.max_ang_vel, settings.max_ang_vel)
     speed_scale = (total / settings.lookahead).clamp(0.0, 1.0)
     v = settings.max_lin_vel * torch.cos(alpha).clamp_min(0.0).square() * speed_scale
-    return torch.stack((v, w), dim=-1)
+    cmd = torch.stack((v, w), dim=-1)
+    if obstacles is not None:
+        cmd = creep_guard(cmd, *obstacles, settings.guard_horizon, path[:, 0], settings)
+    return cmd

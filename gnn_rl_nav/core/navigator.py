@@ -160,7 +160,7 @@ class Navigator:
                 failed = ~result.feasible
                 status[failed & (status == OK)] = REFINE_FAILED_STOP
         chords = None
-        if s.chord_lookahead:  # the follower's longer lookahead keeps d_safe too
+        if s.follower_obstacles:  # its longer lookahead and creep guard keep d_safe too
             chords = (points.to(path.dtype), mask, (margin + s.d_safe).to(path.dtype))
         cmd = follow(path, s.follower, chords)
         stop = status == REFINE_FAILED_STOP

@@ -46,6 +46,8 @@ from gnn_rl_nav.core.settings import (
     AT_GOAL,
     BODY_TOLERANCE,
     FollowerSettings,
+    GUARD_FRACTIONS,
+    GUARD_TOLERANCE,
     INVALID_INPUT,
     NavigatorSettings,
     OK,
@@ -304,6 +306,41 @@ def pursued_point(path: np.ndarray, settings: FollowerSettings,
     return np.where(clear.any(1)[:, None], chosen, along[:, -1]), total
 
 
+def arc_positions(v: np.ndarray, w: np.ndarray, times: list[float]) -> np.ndarray:
+    """Positions (..., T, 2) [m] after (v, w) for ``times`` [s] (core.follower's twin)."""
+    t = np.asarray(times, dtype=v.dtype)
+    half = 0.5 * w[..., None] * t
+    chord = v[..., None] * t * np.sinc(half / np.pi).astype(v.dtype)
+    return np.stack((chord * np.cos(half), chord * np.sin(half)), axis=-1)
+
+
+def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required: np.ndarray,
+                horizon: float, leave: np.ndarray | None = None,
+                settings: FollowerSettings | None = None) -> np.ndarray:
+    """Cut the speed of robots inside their clearance that would creep nearer (core.follower's)."""
+    if horizon <= 0 or points.shape[1] == 0:
+        return cmd
+    now = np.where(mask, np.sqrt(np.square(points).sum(-1)) - required, np.inf).min(-1)
+    inside = now < 0.0
+    if not inside.any():
+        return cmd
+    v = cmd[:, 0:1] * np.asarray(GUARD_FRACTIONS, dtype=cmd.dtype)  # (B, F)
+    ends = arc_positions(v, np.broadcast_to(cmd[:, 1:2], v.shape), [0.5 * horizon, horizon])
+    diff = points[:, None, None] - ends[:, :, :, None]  # (B, F, T, M, 2)
+    gap = np.sqrt(np.square(diff).sum(-1)) - required[:, None, None]
+    after = np.where(mask[:, None, None], gap, np.inf).min(-1).min(-1)  # (B, F)
+    keeps = after >= (now - GUARD_TOLERANCE)[:, None]
+    chosen = np.where(keeps.any(1), v[np.arange(len(v)), keeps.argmax(1)], 0.0)
+    guarded = cmd.copy()
+    guarded[:, 0] = np.where(inside, chosen, cmd[:, 0])
+    if leave is not None:  # a robot that may not drive turns to the path's first point
+        blocked = inside & ~keeps.any(1)
+        turn = np.clip(settings.k_heading * np.arctan2(leave[:, 1], leave[:, 0]),
+                       -settings.max_ang_vel, settings.max_ang_vel).astype(cmd.dtype)
+        guarded[:, 1] = np.where(blocked, turn, cmd[:, 1])
+    return guarded
+
+
 def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
            obstacles: tuple | None = None) -> np.ndarray:
     """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
@@ -313,7 +350,10 @@ def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
     w = np.clip(settings.k_heading * alpha, -settings.max_ang_vel, settings.max_ang_vel)
     speed = np.clip(total / settings.lookahead, 0.0, 1.0)
     v = settings.max_lin_vel * np.square(np.maximum(np.cos(alpha), 0.0)) * speed
-    return np.stack((v, w), axis=-1)
+    cmd = np.stack((v, w), axis=-1)
+    if obstacles is not None:
+        cmd = creep_guard(cmd, *obstacles, settings.guard_horizon, path[:, 0], settings)
+    return cmd
 
 
 def k_rep_used(settings: NavigatorSettings, k_policy: np.ndarray) -> np.ndarray:
@@ -425,7 +465,7 @@ class OnnxNavigator:
                 path, feasible = self.refine(path, points, mask, margin)
                 status[~feasible & (status == _OK)] = _REFINE_FAILED_STOP
         chords = None
-        if s.chord_lookahead:  # the follower's longer lookahead keeps d_safe too
+        if s.follower_obstacles:  # its longer lookahead and creep guard keep d_safe too
             chords = (points.astype(path.dtype), mask, (margin + s.d_safe).astype(path.dtype))
         cmd = follow(path, s.follower, chords)
         cmd[status == _REFINE_FAILED_STOP, 0] = 0.0  # turn in place only

@@ -32,6 +32,10 @@ class FollowerSettings:
     # the path's clearance (d_safe) from every obstacle point (not in the paper); = lookahead: off
     max_lookahead: float = 0.8
     lookahead_steps: int = 3  # candidates between lookahead and max_lookahead (farthest first)
+    # [s] a robot already inside its required clearance (d_safe) of an obstacle point takes no
+    # forward speed whose arc over this long would bring it nearer than it is (it turns first;
+    # core/follower.py's creep_guard; not in the paper); 0 = off
+    guard_horizon: float = 0.2
 
     def __post_init__(self) -> None:
         for name in ('max_lin_vel', 'max_ang_vel', 'lookahead', 'k_heading', 'max_lookahead'):
@@ -41,6 +45,9 @@ class FollowerSettings:
         if self.max_lookahead < self.lookahead:
             raise ValueError(f'follower max_lookahead ({self.max_lookahead} m) must be >= '
                              f'lookahead ({self.lookahead} m)')
+        if not (isinstance(self.guard_horizon, (int, float)) and 0 <= self.guard_horizon <= 2):
+            raise ValueError(f'follower guard_horizon must be in [0, 2] [s], got '
+                             f'{self.guard_horizon}')
         if not (isinstance(self.lookahead_steps, int) and self.lookahead_steps >= 1):
             raise ValueError(f'follower lookahead_steps must be an int >= 1, got '
                              f'{self.lookahead_steps}')
@@ -84,6 +91,11 @@ def default_policy_file(method: str) -> str:
     return 'gnn-rl.pt' if method == 'gnn-rl' else 'gnn-rl-apf.pt'
 
 
+#: fractions of the pure-pursuit speed the follower's creep guard tries, fastest first (then 0)
+GUARD_FRACTIONS = (1.0, 0.5, 0.25)
+#: [m] a guarded arc may lose this much of the worst clearance (along a straight wall the nearest
+#: sampled scan point moves by well under a millimetre)
+GUARD_TOLERANCE = 1e-3
 #: [m] a scan point within a neighbour's radius plus this of its reported centre is taken for the
 #: neighbour's body by the APF's prediction (``apf_predict_s``, core/apf.py): the fleet state is
 #: ~0.1 s old (2 cm at the burger's top speed) and the LDS-01 is ~1 cm noisy.
@@ -152,9 +164,25 @@ class NavigatorSettings:
         return self.method == 'gnn-rl-apf-lagrangian' and bool(self.follower.lookaheads())
 
     @property
+    def follower_obstacles(self) -> bool:
+        """
+        Whether the follower is given the obstacle points.
+
+        For its longer lookahead or its creep guard (``follower.guard_horizon``); only behind
+        the refinement, whose clearance they keep (see :attr:`chord_lookahead`).
+        """
+        return self.method == 'gnn-rl-apf-lagrangian' and (
+            bool(self.follower.lookaheads()) or self.follower.guard_horizon > 0)
+
+    @property
     def max_lookahead(self) -> float | None:
         """The follower's longest lookahead [m] where it applies, else None (a row field)."""
         return self.follower.max_lookahead if self.method == 'gnn-rl-apf-lagrangian' else None
+
+    @property
+    def guard_horizon(self) -> float | None:
+        """The follower's creep-guard horizon [s] where it applies, else None (a row field)."""
+        return self.follower.guard_horizon if self.method == 'gnn-rl-apf-lagrangian' else None
 
     def with_changes(self, **changes) -> 'NavigatorSettings':
         """Return a validated copy with some fields changed (ValueError leaves self as is)."""

@@ -221,18 +221,18 @@ def resolve_policy(method: str, policy: str | Path | None) -> Path | None:
 
 
 # Result fields of the navigator's defaults that a pipeline row ran with (core/detour.py, the
-# APF's clockwise term, goal factor and prediction, the follower's longer lookahead): the
-# arena's and reproduce's row caches compare them.
+# APF's clockwise term, goal factor and prediction, the follower's longer lookahead and creep
+# guard): the arena's and reproduce's row caches compare them.
 PIPELINE_DEFAULT_FIELDS = ('detour', 'apf_tangential', 'apf_goal_radius', 'apf_predict_s',
-                           'max_lookahead')
+                           'max_lookahead', 'guard_horizon')
 
 
 def pipeline_defaults(policy_file, method: str = 'gnn-rl-apf-lagrangian') -> dict:
     """
     Default navigator fields a row of ``method`` with ``policy_file`` runs with.
 
-    All None for a baseline (no policy file); ``max_lookahead`` None for the variants without
-    the refinement (it does not apply to them).
+    All None for a baseline (no policy file); ``max_lookahead`` and ``guard_horizon`` None for
+    the variants without the refinement (they do not apply to them).
     """
     from gnn_rl_nav.core.settings import METHODS, NavigatorSettings
 

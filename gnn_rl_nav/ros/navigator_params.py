@@ -78,6 +78,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'the follower steers at the point this far along the path where the straight '
               'line to it keeps d_safe from every scan point and neighbour (else nearer, down '
               'to 0.3 m; gnn-rl-apf-lagrangian only; not in the paper); 0.3 = off [m]', 0.3, 2.0),
+    ParamSpec('guard_horizon', _NAV.follower.guard_horizon,
+              'a robot already inside d_safe of a scan point or neighbour takes no forward speed '
+              'whose arc over this long would bring it nearer; it turns first '
+              '(gnn-rl-apf-lagrangian only; not in the paper); 0 = off [s]', 0.0, 2.0),
     ParamSpec('detour', _NAV.detour,
               'a robot that stalls with a remembered wall across its way detours round it '
               '(a planned way through the cells it has not seen blocked; not in the paper)'),
@@ -296,7 +300,8 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     """
     model, robot, lin, ang = robot_limits(values)
     follower = FollowerSettings(max_lin_vel=lin, max_ang_vel=ang,
-                                max_lookahead=float(values['max_lookahead']))
+                                max_lookahead=float(values['max_lookahead']),
+                                guard_horizon=float(values['guard_horizon']))
     nav = NavigatorSettings(
         method=values['method'], k_rep_mode=values['k_rep_mode'], k_rep=values['k_rep'],
         r_safe=values['r_safe'],
