@@ -14,22 +14,22 @@ rosbag2_bagfile_information:
       -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
-      -p robot_model:=burger\"],\"recorded_unix_s\":1798078068.585}"
+      -p robot_model:=burger\"],\"recorded_unix_s\":1798089685.49}"
   duration:
-    nanoseconds: 20069469869
+    nanoseconds: 20028880439
   files:
   - duration:
-      nanoseconds: 20069469869
-    message_count: 1491
+      nanoseconds: 20028880439
+    message_count: 1489
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798078068809155076
-  message_count: 1491
+      nanoseconds_since_epoch: 1798089685670642091
+  message_count: 1489
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798078068809155076
+    nanoseconds_since_epoch: 1798089685670642091
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 101
@@ -55,7 +55,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 402
+  - message_count: 401
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -78,7 +78,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 191
+  - message_count: 190
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -124,7 +124,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 189
+  - message_count: 190
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -193,7 +193,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 203
+  - message_count: 202
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:
