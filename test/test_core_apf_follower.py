@@ -252,7 +252,8 @@ def test_follower__the_guard_keeps_the_worst_clearance_it_started_with():
     required = torch.full((b, m), 0.2)
     cmd = torch.stack((torch.rand(b, generator=gen) * 0.22,
                        (torch.rand(b, generator=gen) - 0.5) * 5.68), -1)
-    guarded = creep_guard(cmd, points, mask, required, 0.2)
+    guarded, blocked = creep_guard(cmd, points, mask, required, 0.2)
+    assert (guarded[blocked, 0] == 0).all() and blocked.any()  # blocked: no forward speed left
     assert (guarded[:, 1] == cmd[:, 1]).all() and (guarded[:, 0] <= cmd[:, 0]).all()
 
     def worst(pos):

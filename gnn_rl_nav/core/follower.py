@@ -117,31 +117,27 @@ def arc_positions(v: torch.Tensor, w: torch.Tensor, times: list[float]) -> torch
 
 
 def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
-                required: torch.Tensor, horizon: float, leave: torch.Tensor | None = None,
-                settings: FollowerSettings | None = None) -> torch.Tensor:
+                required: torch.Tensor, horizon: float) -> tuple[torch.Tensor, torch.Tensor]:
     """
     Cut the forward speed of robots inside their required clearance that would creep nearer.
 
     A row whose worst slack ``min_m (||p_m|| - required_m)`` is negative keeps the largest of
     :data:`GUARD_FRACTIONS` of its speed whose arc (at half and all of ``horizon`` [s]) keeps that
-    worst slack (within :data:`GUARD_TOLERANCE`), else 0: it turns in place (which moves a disc
-    robot nowhere), towards ``leave`` where given. Other rows are unchanged.
+    worst slack (within :data:`GUARD_TOLERANCE`), else 0 (``blocked``: it may only turn in
+    place, which moves a disc robot nowhere). Other rows are unchanged.
 
     :param cmd: (B, 2) (v [m/s], w [rad/s]); ``points`` (B, M, 2) [m], ``mask`` (B, M),
         ``required`` (B, M) [m] as for :func:`chord_clearance`.
-    :param leave: (B, 2) the path's first point [m]: the refinement keeps its segment from
-        coming nearer than the robot already is, so a robot that may not drive turns to it (the
-        pursued point can lie straight ahead, nearer the obstacle, where pure pursuit would
-        neither turn nor drive); needs ``settings`` for the heading gain and turn limit.
-    :return: (B, 2) the guarded commands.
+    :return: (B, 2) the guarded commands (the turn as given) and ``blocked`` (B,).
     """
+    blocked = torch.zeros(cmd.shape[0], dtype=torch.bool, device=cmd.device)
     if horizon <= 0 or points.shape[1] == 0:
-        return cmd
+        return cmd, blocked
     far = torch.full_like(required, math.inf)
     now = torch.where(mask, torch.linalg.vector_norm(points, dim=-1) - required, far).amin(-1)
     inside = now < 0.0  # (B,)
     if not bool(inside.any()):
-        return cmd
+        return cmd, blocked
     fractions = torch.tensor(GUARD_FRACTIONS, dtype=cmd.dtype, device=cmd.device)
     v = cmd[:, 0:1] * fractions  # (B, F)
     ends = arc_positions(v, cmd[:, 1:2].expand_as(v), [0.5 * horizon, horizon])  # (B, F, T, 2)
@@ -152,12 +148,7 @@ def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
     chosen = torch.where(keeps.any(1), v.gather(1, first[:, None])[:, 0], torch.zeros_like(now))
     guarded = cmd.clone()
     guarded[:, 0] = torch.where(inside, chosen, cmd[:, 0])
-    if leave is not None:
-        blocked = inside & ~keeps.any(1)
-        turn = (settings.k_heading * torch.atan2(leave[:, 1], leave[:, 0])).clamp(
-            -settings.max_ang_vel, settings.max_ang_vel)
-        guarded[:, 1] = torch.where(blocked, turn, cmd[:, 1])
-    return guarded
+    return guarded, inside & ~keeps.any(1)
 
 
 def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
@@ -175,6 +166,14 @@ def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
     speed_scale = (total / settings.lookahead).clamp(0.0, 1.0)
     v = settings.max_lin_vel * torch.cos(alpha).clamp_min(0.0).square() * speed_scale
     cmd = torch.stack((v, w), dim=-1)
-    if obstacles is not None:
-        cmd = creep_guard(cmd, *obstacles, settings.guard_horizon, path[:, 0], settings)
+    if obstacles is None:
+        return cmd
+    cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
+    if bool(blocked.any()):
+        # a robot that may not drive turns to the path's first point: the refinement keeps that
+        # segment from coming nearer (the pursued point can lie almost straight ahead, nearer
+        # the obstacle, where pure pursuit would neither turn nor drive)
+        first = torch.atan2(path[:, 0, 1], path[:, 0, 0])
+        turn = (settings.k_heading * first).clamp(-settings.max_ang_vel, settings.max_ang_vel)
+        cmd[:, 1] = torch.where(blocked, turn, cmd[:, 1])
     return cmd

@@ -315,15 +315,15 @@ def arc_positions(v: np.ndarray, w: np.ndarray, times: list[float]) -> np.ndarra
 
 
 def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required: np.ndarray,
-                horizon: float, leave: np.ndarray | None = None,
-                settings: FollowerSettings | None = None) -> np.ndarray:
-    """Cut the speed of robots inside their clearance that would creep nearer (core.follower's)."""
+                horizon: float) -> tuple[np.ndarray, np.ndarray]:
+    """Return the guarded commands and ``blocked`` (B,) (core.follower's twin)."""
+    blocked = np.zeros(len(cmd), dtype=bool)
     if horizon <= 0 or points.shape[1] == 0:
-        return cmd
+        return cmd, blocked
     now = np.where(mask, np.sqrt(np.square(points).sum(-1)) - required, np.inf).min(-1)
     inside = now < 0.0
     if not inside.any():
-        return cmd
+        return cmd, blocked
     v = cmd[:, 0:1] * np.asarray(GUARD_FRACTIONS, dtype=cmd.dtype)  # (B, F)
     ends = arc_positions(v, np.broadcast_to(cmd[:, 1:2], v.shape), [0.5 * horizon, horizon])
     diff = points[:, None, None] - ends[:, :, :, None]  # (B, F, T, M, 2)
@@ -333,12 +333,7 @@ def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required:
     chosen = np.where(keeps.any(1), v[np.arange(len(v)), keeps.argmax(1)], 0.0)
     guarded = cmd.copy()
     guarded[:, 0] = np.where(inside, chosen, cmd[:, 0])
-    if leave is not None:  # a robot that may not drive turns to the path's first point
-        blocked = inside & ~keeps.any(1)
-        turn = np.clip(settings.k_heading * np.arctan2(leave[:, 1], leave[:, 0]),
-                       -settings.max_ang_vel, settings.max_ang_vel).astype(cmd.dtype)
-        guarded[:, 1] = np.where(blocked, turn, cmd[:, 1])
-    return guarded
+    return guarded, inside & ~keeps.any(1)
 
 
 def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
@@ -351,8 +346,13 @@ def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
     speed = np.clip(total / settings.lookahead, 0.0, 1.0)
     v = settings.max_lin_vel * np.square(np.maximum(np.cos(alpha), 0.0)) * speed
     cmd = np.stack((v, w), axis=-1)
-    if obstacles is not None:
-        cmd = creep_guard(cmd, *obstacles, settings.guard_horizon, path[:, 0], settings)
+    if obstacles is None:
+        return cmd
+    cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
+    if blocked.any():  # a robot that may not drive turns to the path's first point
+        turn = np.clip(settings.k_heading * np.arctan2(path[:, 0, 1], path[:, 0, 0]),
+                       -settings.max_ang_vel, settings.max_ang_vel).astype(cmd.dtype)
+        cmd[:, 1] = np.where(blocked, turn, cmd[:, 1])
     return cmd
 
 
