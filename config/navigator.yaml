@@ -17,7 +17,7 @@
     apf_max_shift: 0.3                # [m] cap on one path point's APF push (smaller: straighter paths, closer passes)
     apf_predict_s: 1.0                # [s] neighbours push the path from where they will be when the robot gets there (not in the paper), 0 = off
     max_lookahead: 0.8                # [m] the follower steers this far ahead where the line keeps d_safe (gnn-rl-apf-lagrangian; not in the paper), 0.3 = off
-    guard_horizon: 0.2                # [s] inside d_safe, no forward speed whose arc this long comes nearer: turn first (gnn-rl-apf-lagrangian; not in the paper), 0 = off
+    guard_horizon: 0.2                # [s] inside d_safe, no forward speed whose arc this long comes nearer: turn away and drive out (gnn-rl-apf-lagrangian; not in the paper), 0 = off
     detour: true                      # stalled at a remembered wall: plan round it (not in the paper)
     d_safe: 0.0                       # [m] clearance of every refined segment (Eq. 12), from the robot centre: above the radius; 0 = the model's (burger 0.2, waffle / waffle pi 0.315)
     refine_solver: sqp                # sqp (numpy + DAQP) | ipopt (CasADi, reference) | dual

@@ -10,6 +10,7 @@ from gnn_rl_nav.core.follower import (
     arc_positions,
     chord_clearance,
     creep_guard,
+    escape,
     follow,
     FollowerSettings,
     lookahead_point,
@@ -207,18 +208,24 @@ def test_follower__inside_d_safe_it_turns_before_it_creeps_nearer():
     free = follow(path, s)[0]
     guarded = follow(path, s, corner)[0]
     assert free[0].item() > 0.02  # what the follower did without it
-    assert guarded[0].item() == 0.0 and guarded[1].item() == pytest.approx(free[1].item())
+    # no forward speed; it turns away from the corner (right, the corner's far side) to leave
+    assert guarded.tolist() == pytest.approx([0.0, -s.max_ang_vel])
     # once it faces away from the corner it drives again at the follower's speed
     behind = (torch.tensor([[[-0.14, 0.05]]]), corner[1], corner[2])
     straight = torch.tensor([[[0.2 * i, 0.0] for i in range(1, 6)]])
     assert follow(straight, s, behind)[0].tolist() == pytest.approx([s.max_lin_vel, 0.0])
     # the pursued point nearly straight ahead, past a corner the path leaves sideways: pure
-    # pursuit would barely turn and the guard would not let it drive (stuck); it turns to the
-    # path's first point, whose segment the refinement keeps from coming nearer
+    # pursuit would barely turn and the guard would not let it drive (stuck); it turns away
     ahead = (torch.tensor([[[0.15, 0.02]]]), corner[1], corner[2])
     side = torch.tensor([[[0.0, 0.05], [0.25, 0.05], [0.5, 0.05], [0.75, 0.05], [1.0, 0.05]]])
     assert abs(follow(side, s)[0, 1].item()) < 1.0
-    assert follow(side, s, ahead)[0].tolist() == pytest.approx([0.0, s.max_ang_vel])
+    assert follow(side, s, ahead)[0].tolist() == pytest.approx([0.0, -s.max_ang_vel])
+    # surrounded (the near points on both sides: no side is out): it turns to the path's first
+    # point, whose segment the refinement keeps from coming nearer
+    around = torch.tensor([[[0.15 * math.cos(a), 0.15 * math.sin(a)] for a in (0.0, 2.1, -2.1)]])
+    around = (around, torch.ones(1, 3, dtype=torch.bool), torch.full((1, 3), 0.2))
+    assert escape(*around, s)[1].item() is False
+    assert follow(side, s, around)[0].tolist() == pytest.approx([0.0, s.max_ang_vel])
     # off (guard_horizon 0): pure pursuit as before
     off = FollowerSettings(guard_horizon=0.0)
     assert follow(path, off, corner)[0].tolist() == pytest.approx(free.tolist())
@@ -232,11 +239,11 @@ def test_follower__the_guard_lets_a_robot_drive_along_a_wall_inside_d_safe():
     far = _wall(-0.5)  # outside d_safe: not guarded at all, even when turning towards it
     right = torch.tensor([[[0.1, -0.1 * i] for i in range(1, 6)]])
     assert follow(right, s, far)[0].tolist() == pytest.approx(follow(right, s)[0].tolist())
-    # turning towards the near wall: no forward speed, it turns to the path's first point
+    # turning towards the near wall: no forward speed, it turns away from the wall (left)
     bend = torch.tensor([[[0.2, -0.05], [0.35, -0.15], [0.5, -0.3], [0.6, -0.45], [0.7, -0.6]]])
     free, guarded = follow(bend, s)[0], follow(bend, s, near)[0]
-    assert free[0].item() > 0.1 and guarded[0].item() == 0.0
-    assert guarded[1].item() == pytest.approx(3.0 * math.atan2(-0.05, 0.2), rel=1e-5)
+    assert free[0].item() > 0.1 and guarded[0].item() < 1e-9  # cos^2 of a right angle
+    assert guarded[1].item() == pytest.approx(s.max_ang_vel)
     # a masked wall is no wall
     masked = (near[0], torch.zeros_like(near[1]), near[2])
     off = FollowerSettings(guard_horizon=0.0)
@@ -270,6 +277,75 @@ def test_follower__the_guard_keeps_the_worst_clearance_it_started_with():
         assert (worst(end)[inside] >= start[inside] - 1e-3 - 1e-6).all()
     with pytest.raises(ValueError, match='guard_horizon'):
         FollowerSettings(guard_horizon=-0.1)
+
+
+def _door_corner(pose: torch.Tensor, step: float = 0.01):
+    """Robot-frame scan points (1, M, 2) of a wall's face y = 0 (x <= 0) and its end x = 0."""
+    xs = torch.arange(-1.0, 0.0 + 1e-9, step)
+    ys = torch.arange(-0.2, 0.0, step)  # the wall is 0.2 m thick
+    world = torch.cat((torch.stack((xs, torch.zeros_like(xs)), -1),
+                       torch.stack((torch.zeros_like(ys), ys), -1)))
+    c, s = math.cos(pose[2].item()), math.sin(pose[2].item())
+    rel = world - pose[:2]
+    return torch.stack((c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]), -1)[None]
+
+
+def test_follower__a_robot_held_at_a_door_corner_leaves_d_safe_though_its_path_swings():
+    # What deadlocked the ideal-world doorway: a robot 0.18 m from a door's corner (inside d_safe)
+    # whose policy path points behind it, to its left one tick and to its right the next (the
+    # policy sees a turned scan). Pure pursuit turns in place toward each in turn and never
+    # drives; the escape turns away from the corner, drives out, and never comes nearer.
+    s = FollowerSettings()
+    pose = torch.tensor([0.13, 0.125, -2.0])  # x, y [m], heading [rad]; the corner at the origin
+    left = torch.tensor([[[-0.2, 0.05 * i] for i in range(1, 6)]])
+    right = torch.tensor([[[-0.2, -0.05 * i] for i in range(1, 6)]])
+
+    def slack(p):
+        pts = _door_corner(p)
+        return (torch.linalg.vector_norm(pts, dim=-1) - 0.2).min().item()
+
+    start = slack(pose)
+    assert -0.03 < start < 0
+    for guard, leaves in ((0.0, False), (0.2, True)):
+        p = pose.clone()
+        settings = FollowerSettings(guard_horizon=guard)
+        worst = start
+        for tick in range(60):  # 6 s
+            pts = _door_corner(p)
+            obstacles = (pts, torch.ones(pts.shape[:2], dtype=torch.bool),
+                         torch.full(pts.shape[:2], 0.2))
+            v, w = follow(left if tick % 2 else right, settings, obstacles)[0].tolist()
+            dx = arc_positions(torch.tensor([v]), torch.tensor([w]), [0.1])[0, 0]
+            c, sn = math.cos(p[2].item()), math.sin(p[2].item())
+            p = p + torch.tensor([c * dx[0] - sn * dx[1], sn * dx[0] + c * dx[1], 0.1 * w])
+            worst = min(worst, slack(p))
+        assert (slack(p) >= 0.0) == leaves, guard
+        assert worst >= start - 2e-3  # never nearer than it started
+    assert s.guard_horizon == 0.2  # the shipped default is the one that leaves
+
+
+def test_follower__a_stopped_robot_inside_d_safe_escapes_and_outside_only_turns():
+    # The refinement failed (stopped): outside d_safe the robot turns toward its path in place;
+    # inside d_safe it leaves by the escape, here straight back from a wall ahead.
+    s = FollowerSettings()
+    path = torch.tensor([[[0.2 * i, 0.1 * i] for i in range(1, 6)]]).expand(2, -1, -1)
+    wall = torch.stack((torch.full((41,), 0.15), torch.linspace(-0.2, 0.2, 41)), -1)
+    points = torch.stack((wall, wall + torch.tensor([0.5, 0.0])))  # row 1: 0.65 m ahead
+    obstacles = (points, torch.ones(2, 41, dtype=torch.bool), torch.full((2, 41), 0.2))
+    stopped = torch.tensor([True, True])
+    cmd = follow(path, s, obstacles, stopped)
+    free = follow(path, s, obstacles)
+    assert cmd[1].tolist() == pytest.approx([0.0, free[1, 1].item()])  # outside: turn only
+    assert cmd[0, 0].item() == 0.0 and abs(cmd[0, 1].item()) == pytest.approx(s.max_ang_vel)
+    out, valid = escape(*obstacles, s)
+    assert valid.tolist() == [True, False] and cmd[0].tolist() == pytest.approx(out[0].tolist())
+    # once it faces away from the wall it drives out at full speed
+    behind = (-points[:1], obstacles[1][:1], obstacles[2][:1])
+    assert follow(path[:1], s, behind, stopped[:1])[0].tolist() == pytest.approx(
+        [s.max_lin_vel, 0.0], abs=1e-6)
+    # without the guard a stopped robot only turns, as before it
+    off = FollowerSettings(guard_horizon=0.0)
+    assert follow(path, off, obstacles, stopped)[:, 0].tolist() == [0.0, 0.0]
 
 
 def test_apf__a_moving_neighbour_pushes_from_where_it_will_be_when_the_robot_gets_there():

@@ -72,10 +72,6 @@ def test_navigator__goes_around_a_wall_between_it_and_its_goal(ros, shipped_poli
     assert math.dist(robot.pose[:2], goal) <= GOAL_TOLERANCE + 0.05
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'known defect, README limitations: the creep guard (guard_horizon) can hold a robot still '
-    'inside d_safe of a door corner; this run timed out at the door in 2 of its last 4 runs '
-    '(2026-12-24). Remove this mark with the fix.'))
 def test_navigator__detours_along_a_dividing_wall_to_a_door_out_of_lidar_reach(
         ros, shipped_policy):
     # A 10 m room split at x = 0 by a wall with one 1 m door at y in [2.2, 3.2]: from where the

@@ -121,6 +121,16 @@ def test_apf_and_follower__numpy_is_the_torch_code():
         _close(got, follower.follow(torch.from_numpy(p), longer, t_near))
         unguarded = rt.follow(p, FollowerSettings(guard_horizon=0.0), (near, mask, required))
         assert (got[:, 0] < unguarded[:, 0] - 1e-3).sum() >= 5  # the guard cut some speeds
+    # the escape: held and stopped (refinement failed) rows inside d_safe leave alike
+    out, valid = rt.escape(near, mask, required, longer)
+    t_out, t_valid = follower.escape(*t_near, longer)
+    _close(out, t_out)
+    np.testing.assert_array_equal(valid, t_valid.numpy())
+    assert valid.sum() >= 5 and (~valid).sum() >= 5 and (out[valid, 0] > 1e-3).sum() >= 5
+    stopped = g.random(128) < 0.3
+    for p in (path, ours):
+        got = rt.follow(p, longer, (near, mask, required), stopped)
+        _close(got, follower.follow(torch.from_numpy(p), longer, t_near, torch.from_numpy(stopped)))
 
 
 @pytest.mark.parametrize('method, solver', [('gnn-rl', 'sqp'), ('gnn-rl-apf', 'sqp'),

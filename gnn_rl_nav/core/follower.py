@@ -13,7 +13,10 @@ required clearance (the refinement lets the path's first segment come as close a
 already is, so that it can leave) could still creep nearer: the pure-pursuit arc starts along
 the heading, not along that segment. :func:`creep_guard` cuts the forward speed until the arc
 of the next ``guard_horizon`` seconds keeps the worst clearance where it is; the robot turns
-first (not in the paper).
+first (not in the paper). A robot the guard holds, or whose path the refinement could not make
+safe, leaves by :func:`escape`: it turns away from its nearest points and drives out once its
+arc gains clearance (turning toward the path's first point instead deadlocks at a door's
+corner, where the policy's path swings from side to side as the robot turns).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ import math
 import torch
 
 from gnn_rl_nav.core.settings import (
+    ESCAPE_BAND,
     FollowerSettings,  # noqa: F401 - defined there
     GUARD_FRACTIONS,
     GUARD_TOLERANCE,
@@ -116,6 +120,14 @@ def arc_positions(v: torch.Tensor, w: torch.Tensor, times: list[float]) -> torch
     return torch.stack((chord * torch.cos(half), chord * torch.sin(half)), dim=-1)
 
 
+def worst_slack(points: torch.Tensor, mask: torch.Tensor, required: torch.Tensor) -> torch.Tensor:
+    """Return ``min_m (||p_m|| - required_m)`` (B,) over the real points [m] (+inf without)."""
+    if points.shape[1] == 0:
+        return torch.full(points.shape[:1], math.inf, dtype=points.dtype, device=points.device)
+    far = torch.full_like(required, math.inf)
+    return torch.where(mask, torch.linalg.vector_norm(points, dim=-1) - required, far).amin(-1)
+
+
 def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
                 required: torch.Tensor, horizon: float) -> tuple[torch.Tensor, torch.Tensor]:
     """
@@ -133,8 +145,7 @@ def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
     blocked = torch.zeros(cmd.shape[0], dtype=torch.bool, device=cmd.device)
     if horizon <= 0 or points.shape[1] == 0:
         return cmd, blocked
-    far = torch.full_like(required, math.inf)
-    now = torch.where(mask, torch.linalg.vector_norm(points, dim=-1) - required, far).amin(-1)
+    now = worst_slack(points, mask, required)
     inside = now < 0.0  # (B,)
     if not bool(inside.any()):
         return cmd, blocked
@@ -151,13 +162,48 @@ def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
     return guarded, inside & ~keeps.any(1)
 
 
+def escape(points: torch.Tensor, mask: torch.Tensor, required: torch.Tensor,
+           settings: FollowerSettings) -> tuple[torch.Tensor, torch.Tensor]:
+    """
+    Command (B, 2) that leads a robot inside its required clearance out of it, and ``valid`` (B,).
+
+    The way out points away from the points within :data:`ESCAPE_BAND` of the worst slack,
+    ``e = -sum_m w_m p_m / ||p_m||`` with ``w_m = 1 - (slack_m - worst) / band`` (the worst
+    weighs 1): fixed in the world while the robot turns in place. The robot turns toward ``e``
+    (``w = k_heading * angle(e)``) and drives at ``max_lin_vel cos^2`` of that angle, as far as
+    :func:`creep_guard` lets it. ``valid`` is false outside the clearance, without points, and
+    where the near points surround the robot (``||e|| < sum_m w_m / 2``: no side is out).
+    """
+    zero = torch.zeros(points.shape[0], 2, dtype=points.dtype, device=points.device)
+    none = torch.zeros(points.shape[0], dtype=torch.bool, device=points.device)
+    if points.shape[1] == 0:
+        return zero, none
+    dist = torch.linalg.vector_norm(points, dim=-1)  # (B, M)
+    slack = torch.where(mask, dist - required, torch.full_like(dist, math.inf))
+    now = slack.amin(-1)  # (B,)
+    weight = (1.0 - (slack - now[:, None]) / ESCAPE_BAND).clamp(0.0, 1.0)
+    weight = torch.where(mask & torch.isfinite(slack), weight, torch.zeros_like(weight))
+    away = -(weight[..., None] * points / dist.clamp_min(1e-9)[..., None]).sum(1)  # (B, 2)
+    valid = (now < 0.0) & (torch.linalg.vector_norm(away, dim=-1) >= 0.5 * weight.sum(-1))
+    alpha = torch.atan2(away[:, 1], away[:, 0])
+    w = (settings.k_heading * alpha).clamp(-settings.max_ang_vel, settings.max_ang_vel)
+    v = settings.max_lin_vel * torch.cos(alpha).clamp_min(0.0).square()
+    cmd, _ = creep_guard(torch.stack((v, w), dim=-1), points, mask, required,
+                         settings.guard_horizon)
+    return torch.where(valid[:, None], cmd, zero), valid
+
+
 def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
-           obstacles: tuple | None = None) -> torch.Tensor:
+           obstacles: tuple | None = None, stopped: torch.Tensor | None = None) -> torch.Tensor:
     """
     (B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s]).
 
     :param obstacles: (points, mask, required clearance) for :func:`pursued_point`'s longer
-        lookahead and :func:`creep_guard`; None: the point at ``lookahead``, no guard.
+        lookahead, :func:`creep_guard` and :func:`escape`; None: the point at ``lookahead``, no
+        guard.
+    :param stopped: (B,) rows whose path may not be driven (the refinement failed): no forward
+        speed along it, the turn toward it; with ``obstacles`` and the guard on, such a row
+        inside its clearance leaves by :func:`escape` instead.
     """
     target, total = pursued_point(path, settings, obstacles)
     alpha = torch.atan2(target[:, 1], target[:, 0])
@@ -166,14 +212,19 @@ def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
     speed_scale = (total / settings.lookahead).clamp(0.0, 1.0)
     v = settings.max_lin_vel * torch.cos(alpha).clamp_min(0.0).square() * speed_scale
     cmd = torch.stack((v, w), dim=-1)
+    if stopped is not None:
+        cmd[stopped, 0] = 0.0  # turn in place only: always collision-free for a disc robot
     if obstacles is None:
         return cmd
     cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
+    if settings.guard_horizon > 0:  # any robot inside its clearance that would not drive
+        blocked = blocked | ((cmd[:, 0] <= 0.0) & (worst_slack(*obstacles) < 0.0))
     if bool(blocked.any()):
-        # a robot that may not drive turns to the path's first point: the refinement keeps that
-        # segment from coming nearer (the pursued point can lie almost straight ahead, nearer
-        # the obstacle, where pure pursuit would neither turn nor drive)
+        # a robot that may not drive leaves its nearest points; where no side is out it turns to
+        # the path's first point, which the refinement keeps from coming nearer
+        out, valid = escape(*obstacles, settings)
         first = torch.atan2(path[:, 0, 1], path[:, 0, 0])
         turn = (settings.k_heading * first).clamp(-settings.max_ang_vel, settings.max_ang_vel)
         cmd[:, 1] = torch.where(blocked, turn, cmd[:, 1])
+        cmd = torch.where((blocked & valid)[:, None], out, cmd)
     return cmd

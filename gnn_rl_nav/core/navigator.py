@@ -162,9 +162,9 @@ class Navigator:
         chords = None
         if s.follower_obstacles:  # its longer lookahead and creep guard keep d_safe too
             chords = (points.to(path.dtype), mask, (margin + s.d_safe).to(path.dtype))
-        cmd = follow(path, s.follower, chords)
-        stop = status == REFINE_FAILED_STOP
-        cmd[stop, 0] = 0.0  # turn in place only: always collision-free for a disc robot
+        # a failed refinement: turn in place only (collision-free for a disc robot), or leave
+        # d_safe by the follower's escape
+        cmd = follow(path, s.follower, chords, stopped=status == REFINE_FAILED_STOP)
         reached = torch.linalg.vector_norm(obs.goal, dim=-1) < s.goal_tolerance
         status[reached & (status == OK)] = AT_GOAL
         cmd[(status == AT_GOAL) | (status == INVALID_INPUT)] = 0.0

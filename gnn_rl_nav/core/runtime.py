@@ -45,6 +45,7 @@ from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
 from gnn_rl_nav.core.settings import (
     AT_GOAL,
     BODY_TOLERANCE,
+    ESCAPE_BAND,
     FollowerSettings,
     GUARD_FRACTIONS,
     GUARD_TOLERANCE,
@@ -314,13 +315,20 @@ def arc_positions(v: np.ndarray, w: np.ndarray, times: list[float]) -> np.ndarra
     return np.stack((chord * np.cos(half), chord * np.sin(half)), axis=-1)
 
 
+def worst_slack(points: np.ndarray, mask: np.ndarray, required: np.ndarray) -> np.ndarray:
+    """Return ``min_m (||p_m|| - required_m)`` (B,) [m] (core.follower's twin)."""
+    if points.shape[1] == 0:
+        return np.full(len(points), np.inf, dtype=points.dtype)
+    return np.where(mask, np.sqrt(np.square(points).sum(-1)) - required, np.inf).min(-1)
+
+
 def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required: np.ndarray,
                 horizon: float) -> tuple[np.ndarray, np.ndarray]:
     """Return the guarded commands and ``blocked`` (B,) (core.follower's twin)."""
     blocked = np.zeros(len(cmd), dtype=bool)
     if horizon <= 0 or points.shape[1] == 0:
         return cmd, blocked
-    now = np.where(mask, np.sqrt(np.square(points).sum(-1)) - required, np.inf).min(-1)
+    now = worst_slack(points, mask, required)
     inside = now < 0.0
     if not inside.any():
         return cmd, blocked
@@ -336,9 +344,31 @@ def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required:
     return guarded, inside & ~keeps.any(1)
 
 
+def escape(points: np.ndarray, mask: np.ndarray, required: np.ndarray,
+           settings: FollowerSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Return the way-out command (B, 2) and ``valid`` (B,) (core.follower's twin)."""
+    zero = np.zeros((len(points), 2), dtype=points.dtype)
+    if points.shape[1] == 0:
+        return zero, np.zeros(len(points), dtype=bool)
+    dist = np.sqrt(np.square(points).sum(-1))  # (B, M)
+    slack = np.where(mask, dist - required, np.inf)
+    now = slack.min(-1)
+    with np.errstate(invalid='ignore'):  # inf - inf of a row without points
+        weight = np.clip(1.0 - (slack - now[:, None]) / ESCAPE_BAND, 0.0, 1.0)
+    weight = np.where(mask & np.isfinite(slack), weight, 0.0).astype(points.dtype)
+    away = -(weight[..., None] * points / np.maximum(dist, 1e-9)[..., None]).sum(1)  # (B, 2)
+    valid = (now < 0.0) & (np.sqrt(np.square(away).sum(-1)) >= 0.5 * weight.sum(-1))
+    alpha = np.arctan2(away[:, 1], away[:, 0])
+    w = np.clip(settings.k_heading * alpha, -settings.max_ang_vel, settings.max_ang_vel)
+    v = settings.max_lin_vel * np.square(np.maximum(np.cos(alpha), 0.0))
+    cmd, _ = creep_guard(np.stack((v, w), axis=-1).astype(points.dtype), points, mask,
+                         required, settings.guard_horizon)
+    return np.where(valid[:, None], cmd, zero), valid
+
+
 def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
-           obstacles: tuple | None = None) -> np.ndarray:
-    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s])."""
+           obstacles: tuple | None = None, stopped: np.ndarray | None = None) -> np.ndarray:
+    """(B, n, 2) robot-frame path -> (B, 2) command (v [m/s], w [rad/s]) (core.follower's twin)."""
     target, total = pursued_point(path, settings, obstacles)
     alpha = np.arctan2(target[:, 1], target[:, 0])
     alpha = np.where(total > 1e-6, alpha, 0.0).astype(path.dtype)
@@ -346,13 +376,19 @@ def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
     speed = np.clip(total / settings.lookahead, 0.0, 1.0)
     v = settings.max_lin_vel * np.square(np.maximum(np.cos(alpha), 0.0)) * speed
     cmd = np.stack((v, w), axis=-1)
+    if stopped is not None:
+        cmd[stopped, 0] = 0.0  # turn in place only
     if obstacles is None:
         return cmd
     cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
-    if blocked.any():  # a robot that may not drive turns to the path's first point
+    if settings.guard_horizon > 0:  # any robot inside its clearance that would not drive
+        blocked = blocked | ((cmd[:, 0] <= 0.0) & (worst_slack(*obstacles) < 0.0))
+    if blocked.any():  # it leaves its nearest points, else turns to the path's first point
+        out, valid = escape(*obstacles, settings)
         turn = np.clip(settings.k_heading * np.arctan2(path[:, 0, 1], path[:, 0, 0]),
                        -settings.max_ang_vel, settings.max_ang_vel).astype(cmd.dtype)
         cmd[:, 1] = np.where(blocked, turn, cmd[:, 1])
+        cmd = np.where((blocked & valid)[:, None], out, cmd)
     return cmd
 
 
@@ -467,8 +503,8 @@ class OnnxNavigator:
         chords = None
         if s.follower_obstacles:  # its longer lookahead and creep guard keep d_safe too
             chords = (points.astype(path.dtype), mask, (margin + s.d_safe).astype(path.dtype))
-        cmd = follow(path, s.follower, chords)
-        cmd[status == _REFINE_FAILED_STOP, 0] = 0.0  # turn in place only
+        # a failed refinement: turn in place only, or leave d_safe by the follower's escape
+        cmd = follow(path, s.follower, chords, stopped=status == _REFINE_FAILED_STOP)
         goal_distance = np.sqrt(np.square(obs.goal).sum(-1))
         status[(goal_distance < s.goal_tolerance) & (status == _OK)] = _AT_GOAL
         cmd[(status == _AT_GOAL) | (status == _INVALID_INPUT)] = 0.0

@@ -33,8 +33,9 @@ class FollowerSettings:
     max_lookahead: float = 0.8
     lookahead_steps: int = 3  # candidates between lookahead and max_lookahead (farthest first)
     # [s] a robot already inside its required clearance (d_safe) of an obstacle point takes no
-    # forward speed whose arc over this long would bring it nearer than it is (it turns first;
-    # core/follower.py's creep_guard; not in the paper); 0 = off
+    # forward speed whose arc over this long would bring it nearer than it is (it turns away
+    # from its nearest points and drives out: core/follower.py's creep_guard and escape; not in
+    # the paper); 0 = off
     guard_horizon: float = 0.2
 
     def __post_init__(self) -> None:
@@ -96,6 +97,9 @@ GUARD_FRACTIONS = (1.0, 0.5, 0.25)
 #: [m] a guarded arc may lose this much of the worst clearance (along a straight wall the nearest
 #: sampled scan point moves by well under a millimetre)
 GUARD_TOLERANCE = 1e-3
+#: [m] the follower's escape (core/follower.py) leaves the points within this of the worst
+#: clearance slack (a door's corner: the scan points of both walls near it)
+ESCAPE_BAND = 0.03
 #: [m] a scan point within a neighbour's radius plus this of its reported centre is taken for the
 #: neighbour's body by the APF's prediction (``apf_predict_s``, core/apf.py): the fleet state is
 #: ~0.1 s old (2 cm at the burger's top speed) and the LDS-01 is ~1 cm noisy.

@@ -80,8 +80,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'to 0.3 m; gnn-rl-apf-lagrangian only; not in the paper); 0.3 = off [m]', 0.3, 2.0),
     ParamSpec('guard_horizon', _NAV.follower.guard_horizon,
               'a robot already inside d_safe of a scan point or neighbour takes no forward speed '
-              'whose arc over this long would bring it nearer; it turns first '
-              '(gnn-rl-apf-lagrangian only; not in the paper); 0 = off [s]', 0.0, 2.0),
+              'whose arc over this long would bring it nearer; it turns away from its nearest '
+              'points and drives out (gnn-rl-apf-lagrangian only; not in the paper); 0 = off '
+              '[s]', 0.0, 2.0),
     ParamSpec('detour', _NAV.detour,
               'a robot that stalls with a remembered wall across its way detours round it '
               '(a planned way through the cells it has not seen blocked; not in the paper)'),
