@@ -130,7 +130,8 @@ def test_apf_and_follower__numpy_is_the_torch_code():
     stopped = g.random(128) < 0.3
     for p in (path, ours):
         got = rt.follow(p, longer, (near, mask, required), stopped)
-        _close(got, follower.follow(torch.from_numpy(p), longer, t_near, torch.from_numpy(stopped)))
+        t_got = follower.follow(torch.from_numpy(p), longer, t_near, torch.from_numpy(stopped))
+        _close(got, t_got)
 
 
 @pytest.mark.parametrize('method, solver', [('gnn-rl', 'sqp'), ('gnn-rl-apf', 'sqp'),

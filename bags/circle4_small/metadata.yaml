@@ -28,22 +28,22 @@ rosbag2_bagfile_information:
       -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_3
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[4.0,2.0,1.570797]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
-      -p robot_model:=burger\"],\"recorded_unix_s\":1798089652.821}"
+      -p robot_model:=burger\"],\"recorded_unix_s\":1798099758.375}"
   duration:
-    nanoseconds: 22022093606
+    nanoseconds: 21876093832
   files:
   - duration:
-      nanoseconds: 22022093606
-    message_count: 5838
+      nanoseconds: 21876093832
+    message_count: 5811
     path: circle4_small.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798089653034793891
-  message_count: 5838
+      nanoseconds_since_epoch: 1798099758624397277
+  message_count: 5811
   relative_file_paths:
   - circle4_small.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798089653034793891
+    nanoseconds_since_epoch: 1798099758624397277
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 110
@@ -69,7 +69,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 441
+  - message_count: 438
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -92,7 +92,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 198
+  - message_count: 203
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -138,7 +138,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 198
+  - message_count: 202
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -161,7 +161,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 223
+  - message_count: 221
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -207,7 +207,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 440
+  - message_count: 438
     topic_metadata:
       name: /tb3_1/odom
       offered_qos_profiles:
@@ -230,7 +230,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 206
+  - message_count: 205
     topic_metadata:
       name: /tb3_1/cmd_vel
       offered_qos_profiles:
@@ -276,7 +276,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 206
+  - message_count: 205
     topic_metadata:
       name: /tb3_1/plan
       offered_qos_profiles:
@@ -299,7 +299,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 223
+  - message_count: 221
     topic_metadata:
       name: /tb3_1/navigator/status
       offered_qos_profiles:
@@ -322,7 +322,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 110
+  - message_count: 109
     topic_metadata:
       name: /tb3_2/scan
       offered_qos_profiles:
@@ -345,7 +345,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 440
+  - message_count: 437
     topic_metadata:
       name: /tb3_2/odom
       offered_qos_profiles:
@@ -368,7 +368,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 205
+  - message_count: 200
     topic_metadata:
       name: /tb3_2/cmd_vel
       offered_qos_profiles:
@@ -414,7 +414,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 205
+  - message_count: 200
     topic_metadata:
       name: /tb3_2/plan
       offered_qos_profiles:
@@ -437,7 +437,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 222
+  - message_count: 220
     topic_metadata:
       name: /tb3_2/navigator/status
       offered_qos_profiles:
@@ -460,7 +460,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 110
+  - message_count: 109
     topic_metadata:
       name: /tb3_3/scan
       offered_qos_profiles:
@@ -483,7 +483,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 439
+  - message_count: 437
     topic_metadata:
       name: /tb3_3/odom
       offered_qos_profiles:
@@ -598,7 +598,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 886
+  - message_count: 881
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -666,7 +666,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 224
+  - message_count: 223
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

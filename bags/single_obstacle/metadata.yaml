@@ -14,25 +14,25 @@ rosbag2_bagfile_information:
       -p robot_model:=burger\",\"/work/main/.venv/bin/navigator --ros-args -r __ns:=/tb3_0
       --params-file /work/main/config/navigator.yaml -p 'initial_pose:=[2.0,4.0,0.0]'
       -p method:=gnn-rl-apf-lagrangian -p policy:=/work/main/gnn_rl_nav/policies/gnn-rl-apf.pt
-      -p robot_model:=burger\"],\"recorded_unix_s\":1798089685.49}"
+      -p robot_model:=burger\"],\"recorded_unix_s\":1798099788.813}"
   duration:
-    nanoseconds: 20028880439
+    nanoseconds: 19964599557
   files:
   - duration:
-      nanoseconds: 20028880439
-    message_count: 1489
+      nanoseconds: 19964599557
+    message_count: 1502
     path: single_obstacle.mcap
     starting_time:
-      nanoseconds_since_epoch: 1798089685670642091
-  message_count: 1489
+      nanoseconds_since_epoch: 1798099789073084501
+  message_count: 1502
   relative_file_paths:
   - single_obstacle.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1798089685670642091
+    nanoseconds_since_epoch: 1798099789073084501
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 101
+  - message_count: 100
     topic_metadata:
       name: /tb3_0/scan
       offered_qos_profiles:
@@ -55,7 +55,7 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/LaserScan
       type_description_hash: 
         RIHS01_64c191398013af96509d518dac71d5164f9382553fce5c1f8cca5be7924bd828
-  - message_count: 401
+  - message_count: 400
     topic_metadata:
       name: /tb3_0/odom
       offered_qos_profiles:
@@ -78,7 +78,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 190
+  - message_count: 194
     topic_metadata:
       name: /tb3_0/cmd_vel
       offered_qos_profiles:
@@ -124,7 +124,7 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/PoseStamped
       type_description_hash: 
         RIHS01_10f3786d7d40fd2b54367835614bff85d4ad3b5dab62bf8bca0cc232d73b4cd8
-  - message_count: 190
+  - message_count: 194
     topic_metadata:
       name: /tb3_0/plan
       offered_qos_profiles:
@@ -147,7 +147,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Path
       type_description_hash: 
         RIHS01_1957a5bb3cee5da65c4e52e52b65a93df227efce4c20f8458b36e73066ca334b
-  - message_count: 202
+  - message_count: 206
     topic_metadata:
       name: /tb3_0/navigator/status
       offered_qos_profiles:
@@ -170,7 +170,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/String
       type_description_hash: 
         RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18
-  - message_count: 202
+  - message_count: 206
     topic_metadata:
       name: /fleet/states
       offered_qos_profiles:
@@ -193,7 +193,7 @@ rosbag2_bagfile_information:
       type: nav_msgs/msg/Odometry
       type_description_hash: 
         RIHS01_3cc97dc7fb7502f8714462c526d369e35b603cfc34d946e3f2eda2766dfec6e0
-  - message_count: 202
+  - message_count: 201
     topic_metadata:
       name: /fake_world/status
       offered_qos_profiles:

@@ -133,7 +133,9 @@ class DecisionStatus(enum.IntEnum):
     """What the navigator decided for one robot in one tick (``Decision.status``)."""
 
     OK = 0  # navigating: the command follows the (refined) path
-    REFINE_FAILED_STOP = 1  # the refinement cannot keep d_safe: stop and turn toward the path
+    # the refinement cannot keep d_safe: stop and turn toward the path (already inside d_safe:
+    # the follower's escape turns away from the nearest points and drives out)
+    REFINE_FAILED_STOP = 1
     NO_GOAL = 2  # idle: no goal
     AT_GOAL = 3  # within the goal tolerance: zero command
     INVALID_INPUT = 4  # a non-finite observation: zero command
