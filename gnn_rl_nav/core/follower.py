@@ -135,8 +135,9 @@ def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
 
     A row whose worst slack ``min_m (||p_m|| - required_m)`` is negative keeps the largest of
     :data:`GUARD_FRACTIONS` of its speed whose arc (at half and all of ``horizon`` [s]) keeps that
-    worst slack (within :data:`GUARD_TOLERANCE`), else 0 (``blocked``: it may only turn in
-    place, which moves a disc robot nowhere). Other rows are unchanged.
+    worst slack (within :data:`GUARD_TOLERANCE`), else 0. ``blocked``: inside and no forward
+    speed left (refused, or none asked for); it may only turn in place, which moves a disc
+    robot nowhere. Other rows are unchanged.
 
     :param cmd: (B, 2) (v [m/s], w [rad/s]); ``points`` (B, M, 2) [m], ``mask`` (B, M),
         ``required`` (B, M) [m] as for :func:`chord_clearance`.
@@ -159,7 +160,7 @@ def creep_guard(cmd: torch.Tensor, points: torch.Tensor, mask: torch.Tensor,
     chosen = torch.where(keeps.any(1), v.gather(1, first[:, None])[:, 0], torch.zeros_like(now))
     guarded = cmd.clone()
     guarded[:, 0] = torch.where(inside, chosen, cmd[:, 0])
-    return guarded, inside & ~keeps.any(1)
+    return guarded, inside & (guarded[:, 0] <= 0.0)
 
 
 def escape(points: torch.Tensor, mask: torch.Tensor, required: torch.Tensor,
@@ -217,9 +218,7 @@ def follow(path: torch.Tensor, settings: FollowerSettings = FollowerSettings(),
     if obstacles is None:
         return cmd
     cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
-    if settings.guard_horizon > 0:  # any robot inside its clearance that would not drive
-        blocked = blocked | ((cmd[:, 0] <= 0.0) & (worst_slack(*obstacles) < 0.0))
-    if bool(blocked.any()):
+    if bool(blocked.any()):  # inside its clearance and not driving: held, path behind, stopped
         # a robot that may not drive leaves its nearest points; where no side is out it turns to
         # the path's first point, which the refinement keeps from coming nearer
         out, valid = escape(*obstacles, settings)

@@ -341,7 +341,7 @@ def creep_guard(cmd: np.ndarray, points: np.ndarray, mask: np.ndarray, required:
     chosen = np.where(keeps.any(1), v[np.arange(len(v)), keeps.argmax(1)], 0.0)
     guarded = cmd.copy()
     guarded[:, 0] = np.where(inside, chosen, cmd[:, 0])
-    return guarded, inside & ~keeps.any(1)
+    return guarded, inside & (guarded[:, 0] <= 0.0)
 
 
 def escape(points: np.ndarray, mask: np.ndarray, required: np.ndarray,
@@ -381,9 +381,7 @@ def follow(path: np.ndarray, settings: FollowerSettings = FollowerSettings(),
     if obstacles is None:
         return cmd
     cmd, blocked = creep_guard(cmd, *obstacles, settings.guard_horizon)
-    if settings.guard_horizon > 0:  # any robot inside its clearance that would not drive
-        blocked = blocked | ((cmd[:, 0] <= 0.0) & (worst_slack(*obstacles) < 0.0))
-    if blocked.any():  # it leaves its nearest points, else turns to the path's first point
+    if blocked.any():  # inside its clearance, not driving: it leaves, else turns to the path
         out, valid = escape(*obstacles, settings)
         turn = np.clip(settings.k_heading * np.arctan2(path[:, 0, 1], path[:, 0, 0]),
                        -settings.max_ang_vel, settings.max_ang_vel).astype(cmd.dtype)
