@@ -220,7 +220,7 @@ def test_follower__inside_d_safe_it_turns_before_it_creeps_nearer():
     side = torch.tensor([[[0.0, 0.05], [0.25, 0.05], [0.5, 0.05], [0.75, 0.05], [1.0, 0.05]]])
     assert abs(follow(side, s)[0, 1].item()) < 1.0
     assert follow(side, s, ahead)[0].tolist() == pytest.approx([0.0, -s.max_ang_vel])
-    # surrounded (the near points on both sides: no side is out): it turns to the path's first
+    # surrounded (near points all around it: no side is out): it turns to the path's first
     # point, whose segment the refinement keeps from coming nearer
     around = torch.tensor([[[0.15 * math.cos(a), 0.15 * math.sin(a)] for a in (0.0, 2.1, -2.1)]])
     around = (around, torch.ones(1, 3, dtype=torch.bool), torch.full((1, 3), 0.2))
