@@ -65,3 +65,39 @@ def test_wait_loop__a_raising_callback_ends_it_and_reports_the_exception(session
         assert isinstance(loop.failure, RuntimeError) and failures == [loop.failure]
     finally:
         loop.close()
+
+
+def test_wait_loop_poll__takes_a_polled_subscriptions_messages_once_in_order_on_the_callers_thread(
+        session):
+    """Odometry's way (issue 14): the loop never wakes for a polled subscription, poll() does."""
+    node = session.add(rclpy.create_node('loop_poll', context=session.context))
+    got: list[tuple[str, str]] = []
+    loop = WaitLoop(node, 'poll_loop', on_failure=lambda exc: got.append(('failure', repr(exc))))
+    sub = node.create_subscription(String, 'poll_topic', lambda m: got.append(
+        (threading.current_thread().name, m.data)), 20, callback_group=NOT_EXECUTED)
+    loop.add_polled(sub)
+    pub = session.node.create_publisher(String, 'poll_topic', 20)
+    loop.start()
+    try:
+        wait_until(lambda: pub.get_subscription_count() > 0, 5.0, 'discovery')
+        for k in range(6):
+            pub.publish(String(data=str(k)))
+        time.sleep(0.5)
+        assert got == []  # waiting for a poll, not taken by the loop's thread
+        taken = [0]
+
+        def poll():
+            taken[0] += loop.poll()
+
+        threads = [threading.Thread(target=poll, name=f'poller{i}') for i in range(3)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        # six messages, each once, in the order sent, on the pollers' threads
+        assert taken[0] == 6 and [d for _, d in got] == [str(k) for k in range(6)]
+        assert {name for name, _ in got} <= {'poller0', 'poller1', 'poller2'}
+        assert loop.poll() == 0  # nothing left
+        assert loop.alive and loop.failure is None
+    finally:
+        loop.close()

@@ -21,10 +21,11 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   while odometry is fresh).
 
 Threads: the control tick (timer at ``control_rate_hz``, and at once on each scan with
-``tick_on_scan``) and the sensors (scan, odometry) each run on a thread of their own that waits
-on its entities alone (:mod:`gnn_rl_nav.ros.wait_loop`: a long tick delays no sensor
-callback, and neither pays for the executor's wait set), and so do the health timers
-(``/diagnostics``, markers); goals, operator controls, parameters and lifecycle on one
+``tick_on_scan``) and the scans each run on a thread of their own that waits on its entities
+alone (:mod:`gnn_rl_nav.ros.wait_loop`: a long tick delays no scan callback, and neither pays
+for the executor's wait set), and so do the health timers (``/diagnostics``, markers);
+odometry wakes no thread: each scan and each tick first takes the messages waiting, in order
+(``WaitLoop.poll``); goals, operator controls, parameters and lifecycle on one
 single-threaded executor (``navigator_main``); the watchdog is a thread of its own (steady
 clock; it wakes when a moving robot's reading expires, at least every 0.1 s, every 20 ms under
 sim time); so is the fleet states' reader, outside
@@ -258,14 +259,18 @@ class NavigatorNode(LifecycleNode):
                                                  event_callbacks=NO_PUB_EVENTS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
         sensor_group = MutuallyExclusiveCallbackGroup()  # goals and controls
-        # Scans and odometry: the 'sensors' thread takes them (ros/wait_loop.py); odometry raw
-        # (conversions.odom_from_cdr: a tenth of the cost of building the message).
+        # Scans: the 'sensors' thread waits on them (ros/wait_loop.py). Odometry (raw:
+        # conversions.odom_from_cdr is a tenth of the cost of building the message) is polled,
+        # every message in order, when a scan or a tick needs the pose: a thread woken for each
+        # of its 20-30 messages a second cost ~0.3 ms of CPU each, a quarter of a navigating
+        # tick's CPU (issue 14). The sensor QoS keeps the last 5, more than arrive in a tick.
         self._sensors = WaitLoop(self, 'sensors', self._on_loop_failure)
-        for msg_type, topic, callback, raw in ((LaserScan, 'scan', self._on_scan, False),
-                                               (Odometry, 'odom', self._on_odom, True)):
-            self._sensors.add_subscription(self.create_subscription(
-                msg_type, topic, callback, SENSOR_QOS, callback_group=NOT_EXECUTED,
-                event_callbacks=NO_SUB_EVENTS, raw=raw))
+        self._sensors.add_subscription(self.create_subscription(
+            LaserScan, 'scan', self._on_scan, SENSOR_QOS, callback_group=NOT_EXECUTED,
+            event_callbacks=NO_SUB_EVENTS))
+        self._sensors.add_polled(self.create_subscription(
+            Odometry, 'odom', self._on_odom, SENSOR_QOS, callback_group=NOT_EXECUTED,
+            event_callbacks=NO_SUB_EVENTS, raw=True))
         # RViz's volatile goal writer cannot match the latched reader: that is expected, so the
         # latched one does not warn about it (the volatile reader takes those goals).
         self.create_subscription(PoseStamped, 'goal_pose', self._on_goal, GOAL_LATCHED_QOS,
@@ -476,6 +481,7 @@ class NavigatorNode(LifecycleNode):
 
     def _on_scan(self, msg: LaserScan) -> None:
         arrival = self._now()
+        self._sensors.poll()  # the odometry up to now: the scan memory places points with it
         pipe = self._pipe
         if pipe is None:
             return  # unconfigured: the scan's beam count is not known yet
@@ -709,6 +715,7 @@ class NavigatorNode(LifecycleNode):
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
+        self._sensors.poll()  # the odometry up to now
         now = self._now()
         self._last_tick = now
         pipe = self._pipe

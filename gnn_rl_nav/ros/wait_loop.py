@@ -69,12 +69,40 @@ class WaitLoop:
         self._subs: list[Subscription] = []
         self._timers: list[Timer] = []
         self._guards: list[GuardCondition] = []
+        self._polled: list[Subscription] = []
+        self._poll_lock = threading.Lock()
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=node.context)  # close() ends the wait
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def add_subscription(self, sub: Subscription) -> None:
         self._subs.append(sub)
+
+    def add_polled(self, sub: Subscription) -> None:
+        """
+        Add a subscription the loop does not wait on: :meth:`poll` takes its messages.
+
+        For a frequent message that only the next scan or tick needs (odometry at 20-30 Hz):
+        a wake of this thread costs ~0.2 ms of CPU before its callback runs.
+        """
+        self._polled.append(sub)
+
+    def poll(self) -> int:
+        """
+        Run the callback of every message waiting on the polled subscriptions, oldest first.
+
+        On the caller's thread; one caller at a time (a lock), so each subscription's messages
+        are handled in order whichever thread polls. Returns how many were taken.
+        """
+        taken_count = 0
+        with self._poll_lock:
+            for sub in self._polled:
+                with sub.handle:  # valid while it is used (as an executor holds it)
+                    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) \
+                            is not None:
+                        sub.callback(taken[0])
+                        taken_count += 1
+        return taken_count
 
     def add_timer(self, timer: Timer) -> None:
         self._timers.append(timer)
