@@ -12,7 +12,12 @@ them.
 
 Rows (``run``): ``refine-sqp``, ``refine-ipopt`` and ``refine-dual``, one robot per call (each
 backend built once and kept, as the navigator keeps its own); ``refine-dual-batch1000``: the dual
-backend on 1,000 such robots in one call (ms per call).
+backend on 1,000 such robots in one call (ms per call). A single-robot row's ``p50_ms`` /
+``p99_ms`` time the numpy entry the navigator node calls (``refiner.refine``, one call per case);
+``batch_entry_p50_ms`` / ``batch_entry_p99_ms`` the torch entry the simulator calls with a
+batch of that one row (``refine_batch``: the conversions to and from tensors added; the rows
+before 2026-12-24 timed only this one). Its outcomes and costs are the batch entry's (the same
+solver on the same row).
 
 Every single-robot row also says what its answers cost against a converged reference:
 ``cost_excess_*``, the relative excess ``cost / cost_ref - 1`` of ``||Q - Q_ref||^2`` over the
@@ -202,20 +207,28 @@ def single_rows(path, points, mask, margin, backends=SINGLE_BACKENDS, neighbours
     for backend in backends:
         refiner = make_refiner(backend)
         refiner.refine_batch(path[:1], points[:1], mask[:1], margin[:1])  # build, warm
-        times, solved, used, cost = [], 0, {}, np.full(samples, np.nan)
+        times, batch_times, solved, used, cost = [], [], 0, {}, np.full(samples, np.nan)
         for i in range(samples):
+            real = mask[i].numpy()
+            row = (path[i].numpy(), points[i].numpy()[real], margin[i].numpy()[real])
+            t0 = time.perf_counter()
+            refiner.refine(*row)  # the node's call (numpy)
+            times.append(time.perf_counter() - t0)
             args = (path[i:i + 1], points[i:i + 1], mask[i:i + 1], margin[i:i + 1])
             t0 = time.perf_counter()
-            res = refiner.refine_batch(*args)
-            times.append(time.perf_counter() - t0)
+            res = refiner.refine_batch(*args)  # the simulator's (torch, a batch of one row)
+            batch_times.append(time.perf_counter() - t0)
             ok = int(res.status[0] == REFINE_SOLVED)
             solved += ok
             what = refiner.last_stats.get('used', 'solved' if ok else 'failed')
             used[what] = used.get(what, 0) + 1
             if ok:
                 cost[i] = float(((res.path[0] - path[i]) ** 2).sum())
+        batch_ms = np.asarray(batch_times) * 1e3
         extra = {'solved_share': solved / samples, 'used': used,
-                 'torch_threads': torch.get_num_threads()}
+                 'torch_threads': torch.get_num_threads(),
+                 'batch_entry_p50_ms': float(np.percentile(batch_ms, 50)),
+                 'batch_entry_p99_ms': float(np.percentile(batch_ms, 99))}
         if ref_cost is not None:
             both = np.isfinite(cost) & np.isfinite(ref_cost)
             excess = cost[both] / np.maximum(ref_cost[both], 1e-12) - 1.0

@@ -33,12 +33,20 @@ def required(points: np.ndarray, margin: np.ndarray, clearance: float, n: int,
     :param points: (..., M, 2) [m]; ``margin``: (..., M) [m]; ``clearance``: d_safe [m].
     """
     r = clearance + margin  # (..., M)
-    r0 = np.maximum(np.minimum(r, np.linalg.norm(points, axis=-1) - first_slack), 0.0)
-    rest = np.broadcast_to(r[..., None, :], r.shape[:-1] + (n - 1, r.shape[-1]))
-    return np.concatenate((r0[..., None, :], rest), -2)
+    dist = norms(points)
+    out = np.empty(r.shape[:-1] + (n, r.shape[-1]))  # written in place: fewer numpy calls
+    out[...] = r[..., None, :]
+    np.maximum(np.minimum(r, dist - first_slack), 0.0, out=out[..., 0, :])
+    return out
 
 
 _XY_FIRST: dict[int, tuple[int, ...]] = {}  # ndim -> axes of xy_first
+
+
+def norms(a: np.ndarray) -> np.ndarray:
+    """(...) lengths of (..., 2) vectors, ``np.linalg.norm(a, axis=-1)`` bit for bit, faster."""
+    sq = a * a
+    return np.sqrt(sq[..., 0] + sq[..., 1])
 
 
 def xy_first(a: np.ndarray) -> np.ndarray:
@@ -171,10 +179,10 @@ def select_pairs(path: np.ndarray, path_ref: np.ndarray, points: np.ndarray, req
     """
     n = path.shape[0]
     m = points.shape[0]
-    reach = float(np.linalg.norm(path_ref, axis=-1).max()) + math.sqrt(2.0) * max_shift
+    reach = float(norms(path_ref).max()) + math.sqrt(2.0) * max_shift
     if slack_ is None:
         slack_ = slack(path, points, req)  # (n, M)
-    far = np.linalg.norm(points, axis=-1) - req.max(0) > reach
+    far = norms(points) - req.max(0) > reach
     score = np.where(far, math.inf, slack_.min(0))  # (M,)
     if thin_out and select_cell > 0.0 and m > 0:
         score = np.where(thin(score, points, select_cell), score, math.inf)

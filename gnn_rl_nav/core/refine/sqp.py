@@ -19,6 +19,7 @@ from gnn_rl_nav.core.refine.geometry import (
     closest_xy,
     min_slack,
     norm_xy,
+    norms,
     required,
     segment_distances,
     slack,
@@ -325,8 +326,8 @@ class SqpRefiner(RowRefiner):
         p, s = self.problem, self.settings
         n = ref.shape[0]
         # a point out of reach of every path in the box can never be violated: drop it
-        reach = float(np.linalg.norm(ref, axis=-1).max()) + math.sqrt(2.0) * p.max_shift
-        near = np.linalg.norm(pts, axis=-1) - req.max(0) <= reach
+        reach = float(norms(ref).max()) + math.sqrt(2.0) * p.max_shift
+        near = norms(pts) - req.max(0) <= reach
         pts, margin, req = pts[near], margin[near], req[:, near]
         ref_dist = segment_distances(ref, pts) if ref_dist is None else ref_dist[:, near]
         start_req = required(pts, margin, d_safe + s.start_inflation, n) \

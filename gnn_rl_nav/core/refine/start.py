@@ -6,11 +6,12 @@ Shared by the single-robot backends (``sqp``, ``ipopt``).
 
 from __future__ import annotations
 
+from functools import lru_cache
 import math
 
 import numpy as np
 
-from gnn_rl_nav.core.refine.geometry import min_slack, segment_distances, slack
+from gnn_rl_nav.core.refine.geometry import min_slack, norms, segment_distances, slack
 
 # Start candidates: Q_ref turned about the robot, its tail (after q_2) turned about q_2, by
 # these angles [rad], and Q_ref moved sideways by START_OFFSETS; each also pulled towards the
@@ -32,23 +33,35 @@ _ROT_T = np.stack((np.stack((np.cos(_ANG), np.sin(_ANG)), -1),
                    np.stack((-np.sin(_ANG), np.cos(_ANG)), -1)), -2)  # (A, 2, 2) transposed
 
 
+_OFFS = np.asarray(START_OFFSETS)[:, None, None]  # (O, 1, 1) [m]
+_SCALES = np.asarray(START_SCALES)[:, None, None, None]  # (S, 1, 1, 1)
+
+
+@lru_cache(maxsize=16)
+def _offset_ramp(n: int) -> np.ndarray:
+    """(O, n, 1): offset [m] times each point's share ``min(1, 2 i / n)`` of it (read-only)."""
+    ramp = np.minimum(2.0 * np.arange(1, n + 1) / n, 1.0)
+    out = _OFFS * ramp[None, :, None]
+    out.setflags(write=False)
+    return out
+
+
 def candidates(q_ref: np.ndarray) -> np.ndarray:
     """(C, n, 2) candidates from one (n, 2) reference: START_ANGLES, _OFFSETS, _SCALES."""
-    paths = [q_ref @ _ROT_T]  # (A, n, 2): each point turned by each angle
-    n = q_ref.shape[0]
-    if n > 2:
+    n, a = q_ref.shape[0], len(START_ANGLES)
+    # turned (A), tail bent about q_2 (A, when n > 2), moved sideways (O); written in place
+    # (each numpy call costs more than its arithmetic here)
+    bent = a if n > 2 else 0
+    base = np.empty((a + bent + len(START_OFFSETS), n, 2))
+    np.matmul(q_ref, _ROT_T, out=base[:a])  # each point turned by each angle
+    if bent:
         pivot = q_ref[1]
-        tail = (q_ref[2:] - pivot) @ _ROT_T + pivot
-        head = np.broadcast_to(q_ref[:2], (len(START_ANGLES), 2, 2))
-        paths.append(np.concatenate((head, tail), 1))
+        base[a:a + bent, :2] = q_ref[:2]
+        base[a:a + bent, 2:] = (q_ref[2:] - pivot) @ _ROT_T + pivot
     # sideways: point i moves by min(1, 2 i / n) * offset across the reference's heading
     end = q_ref[-1] / max(float(np.linalg.norm(q_ref[-1])), 1e-9)
-    side = np.array((-end[1], end[0]))
-    offs = np.asarray(START_OFFSETS)
-    ramp = np.minimum(2.0 * np.arange(1, n + 1) / n, 1.0)
-    paths.append(q_ref + offs[:, None, None] * ramp[None, :, None] * side)
-    scales = np.asarray(START_SCALES)
-    return (scales[:, None, None, None] * np.concatenate(paths)[None]).reshape(-1, *q_ref.shape)
+    np.add(q_ref, _offset_ramp(n) * np.array((-end[1], end[0])), out=base[a + bent:])
+    return (_SCALES * base[None]).reshape(-1, *q_ref.shape)
 
 
 def verified(paths: np.ndarray, points: np.ndarray, req: np.ndarray,
@@ -86,7 +99,7 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
     if points.shape[0] > 0:
         # a point farther than the longest candidate reaches plus its clearance cannot matter
         reach = math.sqrt(float((cand * cand).sum(-1).max())) + req.max()
-        near = np.linalg.norm(points, axis=-1) <= reach
+        near = norms(points) <= reach
         points, req = points[near], req[:, near]
         if ref_dist is not None:
             ref_dist = ref_dist[:, near]
