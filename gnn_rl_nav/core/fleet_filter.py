@@ -197,11 +197,13 @@ def phantom_mask(rel: np.ndarray, beams: np.ndarray, radius: float, range_min: f
         ``range_max``.
     """
     rel = np.asarray(rel, dtype=np.float64).reshape(-1, 2)
-    beams = np.asarray(beams, dtype=np.float64)
-    n = len(beams)
+    # plain Python floats: a disc spans a few beams, and a numpy call per neighbour cost more
+    # than the comparisons (~0.15 ms of a tick at 10 neighbours)
+    ranges = np.asarray(beams, dtype=np.float64).tolist()
+    n = len(ranges)
     out = np.zeros(len(rel), dtype=bool)
     step = 2.0 * math.pi / n
-    for i, (x, y) in enumerate(rel):
+    for i, (x, y) in enumerate(rel.tolist()):
         d = math.hypot(x, y)
         if d - radius < range_min or d + radius + tolerance >= range_max:
             continue  # the LiDAR cannot see it (too close, or out of reach): keep it
@@ -209,6 +211,7 @@ def phantom_mask(rel: np.ndarray, beams: np.ndarray, radius: float, range_min: f
         centre = math.atan2(y, x)
         k0 = math.ceil((centre - half) / step)
         k1 = math.floor((centre + half) / step)
-        ks = np.arange(k0, k1 + 1) % n if k1 >= k0 else np.array([round(centre / step) % n])
-        out[i] = bool(np.all(beams[ks] > d + radius + tolerance))
+        ks = range(k0, k1 + 1) if k1 >= k0 else (round(centre / step),)
+        far = d + radius + tolerance
+        out[i] = all(ranges[k % n] > far for k in ks)
     return out
