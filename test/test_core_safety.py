@@ -38,6 +38,18 @@ def test_scan_memory__every_return_lost_after_a_near_wall_is_a_fault_until_retur
     assert not mem.observe(wall_ahead(0.65), (0.0, 0.0, 0.0), 10.2).fault
 
 
+def test_scan_memory__off_it_remembers_nothing_and_still_latches_a_blind_sensor():
+    """``scan_memory_s`` 0 (the node's default): the blind check only, no point kept."""
+    mem = ScanMemory(SPEC, ScanMemorySettings(memory_s=0.0))
+    assert not mem.observe(wall_ahead(0.65), (0.0, 0.0, 0.0), 0.0).fault
+    assert len(mem) == 0
+    filled, n = mem.fill(EMPTY, (0.3, 0.0, math.pi / 2), 0.0)  # even at the same instant
+    assert n == 0 and np.array_equal(filled, EMPTY)
+    check = mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.2)
+    assert check.fault and '0.65' in check.reason and len(mem) == 0
+    assert not mem.observe(wall_ahead(0.65), (0.0, 0.0, 0.0), 0.4).fault
+
+
 def test_scan_memory__empty_room_and_returns_leaving_the_range_are_not_faults():
     mem = ScanMemory(SPEC)
     for i in range(10):  # the middle of an empty 15 m room

@@ -116,6 +116,8 @@ class ScanMemory:
             self.fault, self.reason = False, ''
             self._last_nearest = float(beams[hit].min())
         self._age_out(now)
+        if self.settings.memory_s <= 0.0:
+            return ScanCheck(count, self.fault, self.reason)  # off: nothing to remember
         if pose is not None and count:
             self._clear_along(beams, hit, pose)
             x, y, yaw = (float(v) for v in pose)
