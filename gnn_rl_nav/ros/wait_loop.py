@@ -5,9 +5,12 @@ Why (issue 14): rclpy's executors rebuild their wait set in Python at every wake
 the navigator node's executor (15 services, subscriptions, timers and their QoS event handlers)
 cost ~1.3 ms of CPU on this project's 2-core VM, a ``MultiThreadedExecutor`` waking at least
 twice per callback: ~7 ms of CPU per 10 Hz tick with the robot idle. The navigator's frequent
-work (odometry at 20-30 Hz, scans, the control tick) therefore runs on :class:`WaitLoop` threads
-that wait on their own entities only; the executor keeps the rare ones (goals, services,
-parameters, lifecycle, ``/clock``, the health timers).
+work (scans, the control tick) therefore runs on :class:`WaitLoop` threads that wait on their
+own entities only; the executor keeps the rare ones (goals, services, parameters, lifecycle,
+``/clock``, the health timers). Odometry (20-30 Hz) wakes no thread at all: a *polled*
+subscription (:meth:`WaitLoop.add_polled`) is left waiting until the scan or the tick that
+needs the pose takes its messages (:meth:`WaitLoop.poll`); a wake costs ~0.2 ms of CPU here
+before its callback does anything.
 
 The entities stay the node's own (same names, QoS and graph as before) but are created in
 :data:`NOT_EXECUTED`, a callback group no executor runs, so only their loop takes them. A loop
