@@ -98,6 +98,12 @@ def test_wait_loop_poll__takes_a_polled_subscriptions_messages_once_in_order_on_
         assert taken[0] == 6 and [d for _, d in got] == [str(k) for k in range(6)]
         assert {name for name, _ in got} <= {'poller0', 'poller1', 'poller2'}
         assert loop.poll() == 0  # nothing left
+        for k in range(6, 26):  # a burst (a flood's beginning): at most `most` a poll
+            pub.publish(String(data=str(k)))
+        time.sleep(0.5)  # all 20 arrived (the subscription keeps 20)
+        assert [loop.poll(most=8), loop.poll(most=8), loop.poll(most=8)] == [8, 8, 4]
+        assert [d for _, d in got] == [str(k) for k in range(26)]
         assert loop.alive and loop.failure is None
     finally:
         loop.close()
+

@@ -36,6 +36,9 @@ from rclpy.timer import Timer
 
 WAIT_S = 1.0  # [s] longest wait (then the loop checks whether its context is shut down)
 JOIN_S = 1.0  # [s] longest wait for a callback in flight when closing
+# messages one poll takes from a polled subscription at most (odometry's history keeps 5: more
+# than this in one poll is a flood, arriving while it runs)
+POLL_MOST = 16
 
 
 class NotExecuted(CallbackGroup):
@@ -90,19 +93,23 @@ class WaitLoop:
         """
         self._polled.append(sub)
 
-    def poll(self) -> int:
+    def poll(self, most: int = POLL_MOST) -> int:
         """
-        Run the callback of every message waiting on the polled subscriptions, oldest first.
+        Run the callback of the messages waiting on the polled subscriptions, oldest first.
 
         On the caller's thread; one caller at a time (a lock), so each subscription's messages
-        are handled in order whichever thread polls. Returns how many were taken.
+        are handled in order whichever thread polls. At most ``most`` a subscription per call:
+        a publisher flooding the topic cannot hold the caller (the tick) in the loop; what it
+        leaves waiting the subscription's history depth drops. Returns how many were taken.
         """
         taken_count = 0
         with self._poll_lock:
             for sub in self._polled:
                 with sub.handle:  # valid while it is used (as an executor holds it)
-                    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) \
-                            is not None:
+                    for _ in range(most):
+                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                        if taken is None:
+                            break
                         sub.callback(taken[0])
                         taken_count += 1
         return taken_count
