@@ -179,7 +179,8 @@ def test_fake_world__latched_goals_when_asked_arrival_and_collision_named(ros, t
     assert (names['tb3_0']['state'], names['tb3_0']['collision']) == ('collided', 'tb3_1')
     assert (names['tb3_1']['state'], names['tb3_1']['collision']) == ('collided', 'tb3_0')
     assert s['collided'] == 2 and s['reached'] == 1
-    assert s['min_separation'] < 0.21
+    # A collision is a centre distance under 2 R_s = 0.21 m; status rounds to 0.1 mm.
+    assert s['min_separation'] <= 0.21
     events = [e for m in status.messages() for e in m['events']]
     assert 'tb3_0 collided with tb3_1' in events and 'tb3_2 reached its goal' in events
     # A collided robot stays put: its odometry reports no motion from then on.
