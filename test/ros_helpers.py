@@ -86,6 +86,23 @@ def wait_until(predicate, timeout: float, what: str, poll: float = 0.01):
 
 
 # -- the test process's own ROS --------------------------------------------------------------
+def moving(cmd) -> bool:
+    """Whether a recorded command ``(arrival, v, w)`` moves the robot."""
+    return cmd[1] != 0.0 or cmd[2] != 0.0
+
+
+def first_zero_after(robot, t: float, timeout: float = 5.0) -> float:
+    """
+    Return when the first zero command after ``t`` reached ``robot`` (monotonic [s]).
+
+    A stop is then checked as "nothing but zeros from this one on" (the navigator is the one
+    writer of ``cmd_vel`` and DDS keeps its order), and its latency as a bound of its own.
+    """
+    cmd = wait_until(lambda: next((c for c in robot.cmds_since(t) if not moving(c)), None),
+                     timeout, f'a zero command to {robot.name}')
+    return cmd[0]
+
+
 def median_period(items, stamped: bool = False) -> float:
     """
     Median time between consecutive messages [s] of recorded ``(arrival time, msg)`` items.

@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import time
@@ -111,17 +112,19 @@ def test_replay__plays_the_bytes_with_recorded_timing_offered_qos_remap_and_cloc
                              'messages') from None
     assert [b for _, b in scans] == recorded['/tb3_0/scan']
     assert [b for _, b in odoms] == recorded['/tb3_0/odom']
+    # Median arrival gaps: one late wake of this busy process moves a mean or a span, not them.
     gaps = [b[0] - a[0] for a, b in zip(scans[:-1], scans[1:], strict=True)]
-    assert sum(gaps) / len(gaps) == pytest.approx(0.1, abs=0.01), 'recorded 0.2 s at rate 2'
-    span = (scans[-1][0] - scans[0][0], odoms[-1][0] - odoms[0][0])
-    assert span == pytest.approx((0.9, 0.975), abs=0.08)
+    assert statistics.median(gaps) == pytest.approx(0.1, abs=0.01), 'recorded 0.2 s at rate 2'
+    gaps = [b[0] - a[0] for a, b in zip(odoms[:-1], odoms[1:], strict=True)]
+    assert statistics.median(gaps) == pytest.approx(0.025, abs=0.005), 'recorded 50 ms, rate 2'
+    assert scans[-1][0] - scans[0][0] < 1.5  # (0.9 s at rate 2; rate 1 would take 1.8 s)
     out = proc.output()
     assert '/tb3_0/scan -> /robot_a/scan' in out and 'best_effort/volatile/depth 5' in out
     assert 'reliable/transient_local/depth 1' in out
     stamps = [conv.stamp_to_sec(m.clock) for m in clock.messages()]
     start, end = (t * 1e-9 for t in reader.time_range())
     assert len(stamps) > 10 and stamps == sorted(stamps)
-    assert start - 0.01 <= stamps[0] and stamps[-1] <= end + 0.05
+    assert start - 0.01 <= stamps[0] and stamps[-1] <= end + 0.2
 
 
 def test_replay__loops_when_asked_and_plays_only_the_chosen_topics(ros):

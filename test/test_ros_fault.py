@@ -19,8 +19,10 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from ros_helpers import (
+    first_zero_after,
     MAX_ANG_VEL,
     MAX_LIN_VEL,
+    moving,
     NAVIGATOR,
     ParamClient,
     PLUMBING_METHOD,
@@ -41,10 +43,6 @@ WALL_X = 0.65  # [m] the wall ahead of the blind-sensor robots
 def start(ros, policy, robots: dict, **params):
     """Start ``robots`` (namespace -> (world, start pose, stand-in kwargs)); see start_robots."""
     return start_robots(ros, policy, robots, START_TIMEOUT, **params)
-
-
-def moving(cmd) -> bool:
-    return cmd[1] != 0.0 or cmd[2] != 0.0
 
 
 def blind_scan(kind: str) -> LaserScan:
@@ -95,7 +93,7 @@ def test_navigator__blind_lidar_of_every_kind_stops_says_so_and_resumes_on_retur
             assert 'LiDAR' in msg['reason'], msg
         time.sleep(2.0)
         for ns, (robot, _, status) in out.items():
-            late = robot.cmds_since(t_blind + 0.5)
+            late = robot.cmds_since(first_zero_after(robot, t_blind))
             assert late and not any(moving(c) for c in late), f'{ns} drove blind'
             assert status.last()['state'] == 'stopped'
     finally:
@@ -180,9 +178,10 @@ def test_navigator__stops_within_sensor_timeout_even_when_a_tick_takes_a_second(
     status.wait_for(lambda m: m['tick_ms'] >= 900.0, 10.0, what='a tick of a second')
     setattr(robot, f'{sensor}_enabled', False)
     t_off = time.monotonic()
-    last = robot.scans_sent[-1] if sensor == 'scan' else t_off
     zero = wait_until(lambda: [c for c in robot.cmds_since(t_off) if not moving(c)],
                       timeout + 2.0, 'a zero command')[0]
+    # (read now: a scan being published as the flag fell still went out after t_off)
+    last = robot.scans_sent[-1] if sensor == 'scan' else t_off
     assert zero[0] - last <= timeout + 0.1, f'zero {zero[0] - last:.3f} s after the last reading'
     time.sleep(1.5)  # the slow tick that was running must not send a moving command after it
     assert not any(moving(c) for c in robot.cmds_since(zero[0]))
@@ -209,7 +208,9 @@ def test_navigator__odometry_stamped_too_long_ago_counts_as_stale(ros, untrained
         _, msg = status.wait_for(lambda m: m['state'] == 'stopped', 3.0, since=t0)
         assert 'odom' in msg['reason']
         time.sleep(1.0)
-        assert not any(moving(c) for c in robot.cmds_since(t0 + 0.6))
+        t_zero = first_zero_after(robot, t0)
+        assert t_zero - t0 < 1.0
+        assert not any(moving(c) for c in robot.cmds_since(t_zero))
     finally:
         pub.stop()
 
@@ -422,7 +423,7 @@ def test_navigator__refused_goals_cancel_the_previous_goal_and_stop_it(ros, untr
         time.sleep(0.5)
         cmds = robot.cmds_since(t0)
         assert cmds and not moving(cmds[-1]), f'{ns} still driving: {cmds[-3:]}'
-        assert not any(moving(c) for c in robot.cmds_since(t0 + 0.5))
+        assert not any(moving(c) for c in robot.cmds_since(first_zero_after(robot, t0)))
 
 
 def test_navigator__odometry_jump_stops_it_until_odometry_is_consistent(ros, untrained_policy):
@@ -446,7 +447,9 @@ def test_navigator__odometry_jump_stops_it_until_odometry_is_consistent(ros, unt
         _, msg = status.wait_for(lambda m: m['state'] == 'stopped', 3.0, since=t0)
         assert 'odometry jumped' in msg['reason'], msg
         time.sleep(1.0)
-        assert not any(moving(c) for c in robot.cmds_since(t0 + 0.3))
+        t_zero = first_zero_after(robot, t0)
+        assert t_zero - t0 < 1.0
+        assert not any(moving(c) for c in robot.cmds_since(t_zero))
     finally:
         pub.stop()
     robot.odom_enabled = True

@@ -59,7 +59,8 @@ def test_navigator__reaches_a_goal_2m_away(ros, shipped_policy):
     [(robot, status)] = drive(ros, World.room(), {'/tb3_0': (start, goal)}, 60.0,
                               shipped_policy).values()
     assert math.dist(robot.pose[:2], goal) <= GOAL_TOLERANCE + 0.05
-    assert robot.last_cmd() == (0.0, 0.0), 'zero on arrival'
+    # (the zero and the status that ended the drive come on two readers, in either order)
+    wait_until(lambda: robot.last_cmd() == (0.0, 0.0), 2.0, 'zero on arrival')
 
 
 def test_navigator__goes_around_a_wall_between_it_and_its_goal(ros, shipped_policy):

@@ -128,9 +128,10 @@ def test_navigator__zero_within_sensor_timeout_when_a_sensor_stops_and_drives_ag
 
     setattr(robot, f'{sensor}_enabled', False)
     t_off = time.monotonic()
-    last_sent = robot.scans_sent[-1] if sensor == 'scan' else t_off
     zero = wait_until(lambda: [c for c in robot.cmds_since(t_off) if c[1:] == (0.0, 0.0)],
                       timeout + 2.0, 'a zero command')[0]
+    # (read now: a scan being published as the flag fell still went out after t_off)
+    last_sent = robot.scans_sent[-1] if sensor == 'scan' else t_off
     # At most sensor_timeout_s after the last good reading (+ delivery on a busy machine).
     assert zero[0] - last_sent <= timeout + 0.1
     _, msg = status.wait_for(state_is('stopped'), timeout=2.0, since=t_off)

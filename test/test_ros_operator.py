@@ -16,7 +16,14 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from nav_msgs.msg import Odometry
 import pytest
-from ros_helpers import PLUMBING_METHOD, start_robots, wait_until, World
+from ros_helpers import (
+    first_zero_after,
+    moving,
+    PLUMBING_METHOD,
+    start_robots,
+    wait_until,
+    World,
+)
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
@@ -30,10 +37,6 @@ ONE_TICK_S = 0.1  # [s] the control period at the default 10 Hz
 # A stop is "within one tick" when the first zero reaches the robot this soon after the
 # operator's message left: one period, plus DDS's two hops on a loaded 2-core machine.
 STOP_LATENCY_S = ONE_TICK_S + 0.1
-
-
-def moving(cmd) -> bool:
-    return cmd[1] != 0.0 or cmd[2] != 0.0
 
 
 def call(node, srv_type, name: str, request, timeout: float = 20.0):
@@ -50,13 +53,6 @@ def start(ros, policy, robots: dict, **params):
     return start_robots(ros, policy, {ns: (World.room(), pose, {'params': extra})
                                       for ns, (pose, extra) in robots.items()},
                         START_TIMEOUT, **params)
-
-
-def first_zero_after(robot, t: float, timeout: float = 5.0) -> float:
-    """Return when the first zero command after ``t`` reached the robot (monotonic [s])."""
-    cmd = wait_until(lambda: next((c for c in robot.cmds_since(t) if not moving(c)), None),
-                     timeout, f'a zero command to {robot.name}')
-    return cmd[0]
 
 
 def assert_still(robot, since: float, what: str) -> None:
@@ -98,10 +94,11 @@ def test_lifecycle__waits_unconfigured_then_configure_activate_deactivate_shutdo
     wait_until(lambda: any(moving(c) for c in robot.cmds_since(t_conf)), 10.0, 'driving')
     t_off = time.monotonic()
     assert change(Transition.TRANSITION_DEACTIVATE)
-    assert first_zero_after(robot, t_off) - t_off < 1.0
+    t_zero = first_zero_after(robot, t_off)
+    assert t_zero - t_off < 1.0
     assert lifecycle_state() == 'inactive'
     time.sleep(1.0)
-    assert_still(robot, t_off + 0.3, 'deactivated')
+    assert_still(robot, t_zero, 'deactivated')  # nothing but zeros from the first one on
     # an inactive robot still tells the fleet where it is (it is an obstacle to the others)
     fleet = ros.session.record(Odometry, '/fleet/states', convert=conv.fleet_state_from_msg)
     fleet.wait_for(lambda m: m.name == 'life', 5.0, what='the inactive robot on /fleet/states')
@@ -126,12 +123,13 @@ def test_operator__pause_keeps_the_goal_resume_drives_on_cancel_drops_it(ros, sh
     t_pause = time.monotonic()
     answer = call(node, Trigger, f'{ns}/navigator/pause', Trigger.Request())
     assert answer.success, answer.message
-    assert first_zero_after(robot, t_pause) - t_pause < STOP_LATENCY_S + 0.2
+    t_zero = first_zero_after(robot, t_pause)
+    assert t_zero - t_pause < STOP_LATENCY_S + 0.2
     _, msg = status.wait_for(lambda m: m['state'] == 'paused', 2.0, since=t_pause,
                              what='paused')
     assert msg['goal'] == [1.5, 0.0] and 'navigator/pause' in msg['reason'], msg
     time.sleep(1.5)
-    assert_still(robot, t_pause + 0.3, 'paused')
+    assert_still(robot, t_zero, 'paused')
     assert not call(node, Trigger, f'{ns}/navigator/pause', Trigger.Request()).success
 
     t_resume = time.monotonic()
@@ -142,12 +140,13 @@ def test_operator__pause_keeps_the_goal_resume_drives_on_cancel_drops_it(ros, sh
     t_cancel = time.monotonic()
     answer = call(node, Trigger, f'{ns}/navigator/cancel', Trigger.Request())
     assert answer.success, answer.message
-    assert first_zero_after(robot, t_cancel) - t_cancel < STOP_LATENCY_S + 0.2
+    t_zero = first_zero_after(robot, t_cancel)
+    assert t_zero - t_cancel < STOP_LATENCY_S + 0.2
     _, msg = status.wait_for(lambda m: m['state'] == 'idle', 2.0, since=t_cancel,
                              what='idle after cancel')
     assert msg['goal'] is None and 'cancel' in msg['reason'], msg
     time.sleep(1.0)
-    assert_still(robot, t_cancel + 0.3, 'cancelled')
+    assert_still(robot, t_zero, 'cancelled')
     answer = call(node, Trigger, f'{ns}/navigator/cancel', Trigger.Request())
     assert not answer.success and 'no goal' in answer.message
 
@@ -173,7 +172,7 @@ def test_fleet_stop__stops_every_navigator_within_a_tick_and_a_restarted_one_obe
     assert all(dt < STOP_LATENCY_S for dt in latencies.values()), latencies
     time.sleep(1.0)
     for robot, _, status in out.values():
-        assert_still(robot, t_stop + 0.3, 'fleet-stopped')
+        assert_still(robot, first_zero_after(robot, t_stop), 'fleet-stopped')
         msg = status.last()
         assert msg['state'] == 'stopped' and '/fleet/stop' in msg['reason'], msg
 

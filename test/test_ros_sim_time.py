@@ -44,8 +44,12 @@ def run_on_sim_clock(ros, tmp_path, time_scale: float, sim_seconds: float) -> tu
                'the world')
     assert sim.alive(), sim.output()
     status = ros.session.status('/tb3_0')
+    # At 2x the default 0.5 s of sensor timeout is 0.25 s of wall time, which one stall of a
+    # loaded machine can pass; 1 s of simulated time still tells the two clocks apart (sim
+    # time starts at 0, the wall clock at ~1.8e9 s).
     nav = ros.navigator('/tb3_0', {'method': PLUMBING_METHOD, 'use_sim_time': True,
-                                   'initial_pose': list(START)})
+                                   'initial_pose': list(START),
+                                   'sensor_timeout_s': 1.0 if time_scale > 1.0 else 0.5})
     wait_until(lambda: (status.last() or {}).get('lifecycle') == 'active' or not nav.alive(),
                START_TIMEOUT, 'the navigator')
     assert nav.alive(), nav.output()
