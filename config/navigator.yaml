@@ -34,6 +34,7 @@
     sensor_timeout_s: 0.5             # [s] older scan or odometry stops the robot
     scan_memory_s: 0.0                # [s] returns kept where later beams are empty (0: off)
     blind_fault_range: 2.5            # [m] all returns lost after one this near: blind, stop
+    require_first_return: true        # an empty scan before the LiDAR's first return: blind, stop
     comm_radius: 3.5                  # [m] neighbours farther away are left out
     max_neighbours: 6                 # K nearest neighbours the policy sees
     fleet_timeout_s: 1.0              # [s] fleet states stamped longer ago (or ahead) are dropped

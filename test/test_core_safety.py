@@ -51,12 +51,33 @@ def test_scan_memory__off_it_remembers_nothing_and_still_latches_a_blind_sensor(
 
 
 def test_scan_memory__empty_room_and_returns_leaving_the_range_are_not_faults():
-    mem = ScanMemory(SPEC)
-    for i in range(10):  # the middle of an empty 15 m room
+    mem = ScanMemory(SPEC, ScanMemorySettings(require_first_return=False))
+    for i in range(10):  # the middle of an empty 15 m room, from start-up
         assert not mem.observe(EMPTY, (0.02 * i, 0.0, 0.0), 0.2 * i).fault
     far = wall_ahead(SPEC.range_max - 0.05)  # a wall at the edge of the reach, driving away
     assert not mem.observe(far, (2.0, 0.0, 0.0), 3.0).fault
     assert not mem.observe(EMPTY, (1.95, 0.0, 0.0), 3.2).fault
+    mem = ScanMemory(SPEC)  # the default: the same once the sensor has returned something
+    assert not mem.observe(far, (2.0, 0.0, 0.0), 0.0).fault
+    for i in range(5):
+        assert not mem.observe(EMPTY, (1.95 - 0.02 * i, 0.0, 0.0), 0.2 * (i + 1)).fault
+
+
+def test_scan_memory__a_lidar_empty_from_start_up_is_blind_until_its_first_return():
+    mem = ScanMemory(SPEC)  # require_first_return: the default
+    for i in range(3):  # dead, unplugged or covered before the node started
+        check = mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.2 * i)
+        assert check.fault and 'since start-up' in check.reason, check
+    assert not mem.observe(wall_ahead(3.0), (0.0, 0.0, 0.0), 0.6).fault  # it returned
+    assert not mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.8).fault  # 3 m: beyond fault_range
+    mem.reset()  # the scan topic went away: the next sensor has to return something again
+    assert mem.observe(EMPTY, (0.0, 0.0, 0.0), 1.0).fault
+    # switched off while latched (a robot in the open): the next empty scan releases it
+    mem.settings = ScanMemorySettings(require_first_return=False)
+    check = mem.observe(EMPTY, (0.0, 0.0, 0.0), 1.2)
+    assert not check.fault and check.reason == ''
+    with pytest.raises(ValueError, match='require_first_return'):
+        ScanMemorySettings(require_first_return='yes')
 
 
 def test_scan_memory__fills_no_return_beams_with_remembered_points_in_the_odometry_frame():

@@ -108,14 +108,31 @@ def test_navigator__blind_lidar_of_every_kind_stops_says_so_and_resumes_on_retur
                    f'{ns} driving once the LiDAR returns')
 
 
-def test_navigator__drives_in_an_empty_room_beyond_the_lidar_range(ros, untrained_policy):
-    # Nothing within 3.5 m: every scan is "no return" from the start, and that is legitimate.
-    out = start(ros, untrained_policy, {'/tb3_0': (World.room(half=7.5), (0.0, 0.0, 0.0),
-                                                   {'drive': False})})
-    robot, _, status = out['/tb3_0']
-    robot.send_goal(3.0, 0.0)
-    _, msg = status.wait_for(lambda m: m['state'] == 'navigating', 15.0)
-    wait_until(lambda: any(moving(c) for c in robot.cmds), 10.0, 'a moving command')
+def test_navigator__an_empty_scan_from_start_up_holds_it_until_require_first_return_is_off(
+        ros, untrained_policy):
+    # Nothing within 3.5 m: every scan is "no return" from the start. A dead LiDAR reads the
+    # same, so by default the robot waits for a first return; off, it drives (a robot that
+    # starts in the open), and switching it off live releases a waiting robot.
+    robots = {'/wait': (World.room(half=7.5), (0.0, 0.0, 0.0), {'drive': False}),
+              '/open': (World.room(half=7.5), (0.0, 0.0, 0.0),
+                        {'drive': False, 'params': {'require_first_return': False}})}
+    out = start(ros, untrained_policy, robots)
+    for robot, _, _ in out.values():
+        robot.send_goal(3.0, 0.0)
+    robot, _, status = out['/open']
+    status.wait_for(lambda m: m['state'] == 'navigating', 15.0, what='/open navigating')
+    wait_until(lambda: any(moving(c) for c in robot.cmds), 10.0, '/open driving')
+    robot, _, status = out['/wait']
+    t0 = time.monotonic()
+    _, msg = status.wait_for(lambda m: m['goal'] is not None, 15.0, what='/wait has the goal')
+    time.sleep(2.0)
+    msg = status.last()
+    assert msg['state'] == 'stopped' and 'since start-up' in msg['reason'], msg
+    assert not any(moving(c) for c in robot.cmds), '/wait drove on a LiDAR that never returned'
+    [answer] = ParamClient(ros.session.node, '/wait/navigator').set(require_first_return=False)
+    assert answer.successful, answer.reason
+    wait_until(lambda: any(moving(c) for c in robot.cmds_since(t0)), 10.0,
+               '/wait driving once require_first_return is off')
 
 
 # -- 2. speed limits and the robot model ------------------------------------------------------
@@ -229,9 +246,10 @@ def test_navigator__a_phantom_ahead_does_not_push_it_an_occluded_neighbour_does(
         ros, untrained_policy):
     # phantom: claimed 0.35 m ahead of the robot at (0, 0); its LiDAR sees open space there.
     # occluded: claimed 1.5 m ahead of the robot at (0, 10), behind a wall 0.8 m ahead of it.
-    # (The two robots are 10 m apart, out of each other's comm_radius.)
+    # (The two robots are 10 m apart, out of each other's comm_radius. A wall 1.5 m behind the
+    # phantom's robot gives its LiDAR a return: require_first_return.)
     starts = {'/ph': (0.0, 0.0, 0.0), '/oc': (0.0, 10.0, 0.0)}
-    world = World.room(half=12.0, extra=[((0.8, 8.0), (0.8, 12.0))])
+    world = World.room(half=12.0, extra=[((0.8, 8.0), (0.8, 12.0)), ((-1.5, -2.0), (-1.5, 2.0))])
     out = start(ros, untrained_policy, {ns: (world, pose, {'drive': False})
                                         for ns, pose in starts.items()})
     pub = ros.session.node.create_publisher(Odometry, '/fleet/states', 10)

@@ -112,9 +112,12 @@ class CommandGate:
         with self._lock:
             self._holds.pop(key, None)
 
-    def holds(self) -> list[str]:
+    def holds(self, keys=None) -> list[str]:
+        """Return the reasons of the holds in force (of those under ``keys`` when given)."""
         with self._lock:
-            return list(self._holds.values())
+            if keys is None:
+                return list(self._holds.values())
+            return [r for k, r in self._holds.items() if k in keys]
 
     # -- output -----------------------------------------------------------------------------
     def _publish(self, v: float, w: float, stamp: Any = None) -> None:

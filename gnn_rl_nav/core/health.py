@@ -12,11 +12,12 @@ A navigator's health, judged from plain numbers: what ``/diagnostics`` reports f
   and the message, from :class:`HealthThresholds`.
 
 Levels: STALE while a sensor has never been heard (nothing to judge yet); ERROR while the robot
-cannot drive (a sensor older than ``sensor_timeout_s``, a stale localization, a control rate
-below half its target, most ticks overrunning); WARN for degraded operation (waiting for a first
-localization fix, the rate below ``rate_warn_fraction`` of its target, overruns, frequent
-refinement failures, fleet states refused at more than ``fleet_reject_warn_hz``, other messages
-refused in the window); else OK.
+cannot drive (a sensor older than ``sensor_timeout_s``, a fault the node holds the robot for: a
+blind LiDAR, an odometry jump, a stalled simulated clock, an internal error; a stale
+localization, a control rate below half its target, most ticks overrunning); WARN for degraded
+operation (waiting for a first localization fix, the rate below ``rate_warn_fraction`` of its
+target, overruns, frequent refinement failures, fleet states refused at more than
+``fleet_reject_warn_hz``, other messages refused in the window); else OK.
 
 Pure Python: no ROS, no torch.
 """
@@ -170,6 +171,9 @@ class HealthSummary:
     localization_ok: bool = True  # localized and not stale (always true for odom)
     localization_reason: str = ''  # why not
     fix_age_s: float | None = None  # [s] since the last localization fix
+    # why the node holds the robot for a fault of its own (blind LiDAR, odometry jump, ...);
+    # an operator's hold (pause, fleet stop, lifecycle) is not one
+    faults: tuple[str, ...] = ()
     extra: tuple[tuple[str, str], ...] = field(default_factory=tuple)  # more key/values
 
     def key_values(self) -> list[tuple[str, str]]:
@@ -230,6 +234,7 @@ def assess(summary: HealthSummary, thresholds: HealthThresholds) -> tuple[Level,
         elif age >= t.sensor_timeout_s:
             findings.append((Level.ERROR, f'{name} stale ({age:.2f} s old, '
                                           f'sensor_timeout_s {t.sensor_timeout_s:g})'))
+    findings += [(Level.ERROR, reason) for reason in summary.faults]
     if not summary.localization_ok:
         reason = summary.localization_reason or 'not localized'
         waiting = reason.startswith('waiting')

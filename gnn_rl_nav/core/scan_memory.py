@@ -17,6 +17,12 @@ space. Physics and memory can:
   is a sensor fault (:attr:`ScanCheck.fault`): nothing within ``fault_range`` of a robot moving at
   a quarter metre per second can leave the sensor's reach in one scan period. The fault latches
   while scans stay empty and clears on the first scan with a return.
+* Until the sensor has returned anything at all (since start-up, or since :meth:`reset`), a scan
+  without a return is a fault too when ``require_first_return`` is set (the default): a LiDAR
+  that is dead, unplugged or covered from the start has no earlier return to lose, and would
+  otherwise read as open space. A robot that starts with nothing within the sensor's reach
+  (outdoors, a hall wider than 7 m) waits for a return; ``require_first_return`` off lets it
+  drive.
 
 Scans here are in the policy convention (:func:`gnn_rl_nav.core.observation.adapt_scan`):
 ``(beams,)`` ranges [m], beam k at ``2*pi*k/beams`` from the heading, "no return" =
@@ -46,12 +52,17 @@ class ScanMemorySettings:
     # [m] returns this close to a neighbour's centre are its body, not remembered (a burger's
     # R 0.105 m, plus the neighbour's motion in a late state and the LiDAR's noise)
     dynamic_radius: float = 0.35
+    # an empty scan before the sensor's first return is a fault (a LiDAR dead from start-up)
+    require_first_return: bool = True
 
     def __post_init__(self) -> None:
         for name in ('memory_s', 'fault_range', 'clear_margin', 'dynamic_radius'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value}')
+        if not isinstance(self.require_first_return, bool):
+            raise ValueError('require_first_return must be a bool, got '
+                             f'{self.require_first_return!r}')
 
 
 @dataclass(frozen=True)
@@ -74,6 +85,7 @@ class ScanMemory:
         self._points = np.zeros((0, 2))  # odometry frame [m]
         self._times = np.zeros(0)  # [s] when each point was last seen
         self._last_nearest = math.inf  # [m] nearest return of the previous scan
+        self.returned = False  # the sensor has returned something since start-up / reset
         self.fault = False
         self.reason = ''
 
@@ -89,6 +101,7 @@ class ScanMemory:
         """Forget everything, the blind-sensor latch included (the scan topic went away)."""
         self.clear()
         self._last_nearest = math.inf
+        self.returned = False
         self.fault, self.reason = False, ''
 
     # -- one scan in ------------------------------------------------------------------------
@@ -106,7 +119,13 @@ class ScanMemory:
         hit = beams < self.spec.range_max - NO_RETURN_EPS
         count = int(hit.sum())
         if count == 0:
-            if not self.fault and self._last_nearest < self.settings.fault_range:
+            if not self.returned:  # (only this rule can apply: no return to have lost)
+                self.fault = self.settings.require_first_return
+                self.reason = ('LiDAR has returned nothing since start-up: a dead or covered '
+                               'sensor reads as open space, so the robot waits for a return '
+                               '(require_first_return false lets a robot with nothing in '
+                               'range drive)') if self.fault else ''
+            elif not self.fault and self._last_nearest < self.settings.fault_range:
                 self.fault = True
                 self.reason = (f'LiDAR lost every return right after one {self._last_nearest:.2f} '
                                f'm away (fault_range {self.settings.fault_range:g} m): sensor '
@@ -114,6 +133,7 @@ class ScanMemory:
             self._last_nearest = math.inf
         else:
             self.fault, self.reason = False, ''
+            self.returned = True
             self._last_nearest = float(beams[hit].min())
         self._age_out(now)
         if self.settings.memory_s <= 0.0:

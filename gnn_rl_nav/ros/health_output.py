@@ -81,6 +81,7 @@ class NavigatorView(NamedTuple):
     policy_path: np.ndarray | None = None  # (n, 2) robot frame [m], last decision
     refined_path: np.ndarray | None = None  # (n, 2) robot frame [m], last decision
     extra: tuple[tuple[str, str], ...] = ()  # more key/values for the diagnostics
+    faults: tuple[str, ...] = ()  # the reasons of the node's fault holds (HealthSummary.faults)
 
 
 class HealthOutput:
@@ -152,7 +153,7 @@ class HealthOutput:
             tick_ms=view.tick_ms, tick_ms_max=view.tick_ms_max,
             neighbours=tuple(sorted(n for n, _ in view.neighbours)), pose_source=source,
             localization_ok=loc_ok, localization_reason=loc_reason, fix_age_s=fix_age,
-            extra=tuple(view.extra))
+            faults=tuple(view.faults), extra=tuple(view.extra))
         thresholds = HealthThresholds(control_rate_hz=view.control_rate_hz,
                                       sensor_timeout_s=view.sensor_timeout_s)
         return summary, thresholds

@@ -155,6 +155,9 @@ FLEET_STOP_WAIT_S = 5.0
 LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad message
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
 SHUTDOWN_ACK_S = 0.3  # [s] longest wait for the base to acknowledge the last zero
+# the holds that are faults (/diagnostics ERROR), not an operator's doing (pause, fleet stop,
+# lifecycle, shutdown): a blind LiDAR, an odometry jump, a stalled /clock, an internal error
+FAULT_HOLDS = frozenset({'blind', 'odom', 'clock', 'internal'})
 EXIT_CODE_CONFIG = 2  # a configuration mistake (the CLI's convention)
 # Test hook (the fault-matrix tests): every tick also spins the CPU this long [s], holding the
 # GIL as a slow Python tick would; unset on robots.
@@ -703,7 +706,8 @@ class NavigatorNode(LifecycleNode):
             if self._scans is not None and self._scans.ready \
                     and self._scans.array.shape == (spec.frames, spec.beams):
                 scans = self._scans.array.copy()
-                if odom is not None and self._memory is not None:
+                if odom is not None and self._memory is not None and len(self._memory):
+                    # (an empty memory, as always with scan_memory_s 0, fills nothing)
                     scans[-1], filled = self._memory.fill(scans[-1], odom[0], now)
             if self._memory is not None:
                 remembered = len(self._memory)
@@ -966,7 +970,7 @@ class NavigatorNode(LifecycleNode):
                 ('Fleet-state refusals', ', '.join(f'{k} {n}' for k, n in refused.items()) or '-'),
                 ('Holds', '; '.join(self._gate.holds()) or '-'),
                 ('Lifecycle', self._lifecycle),
-                ('Policy', policy)))
+                ('Policy', policy)), faults=tuple(self._gate.holds(FAULT_HOLDS)))
 
     def stop_robot(self) -> None:
         """Shutdown: zero now and for good (the tick thread may still be running)."""

@@ -127,6 +127,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('blind_fault_range', _MEM.fault_range,
               'a scan losing every return right after one nearer than this is a blind sensor: '
               'stop until it returns something [m]', 0.0, 100.0),
+    ParamSpec('require_first_return', _MEM.require_first_return,
+              'a scan without a return before the LiDAR has returned anything since start-up '
+              'is a blind sensor too: stop until it returns something (false: a robot with '
+              "nothing within the LiDAR's reach at start-up may drive)"),
     ParamSpec('comm_radius', ObservationSpec().comm_radius,
               'neighbours farther than this are left out [m]', 0.0, 50.0),
     ParamSpec('max_neighbours', ObservationSpec().max_neighbours,
@@ -322,7 +326,8 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
     if not (math.isfinite(progress) and progress >= 0):
         raise ValueError(f'stuck_progress_m must be >= 0 [m], got {progress}')
     memory = ScanMemorySettings(memory_s=float(values['scan_memory_s']),
-                                fault_range=float(values['blind_fault_range']))
+                                fault_range=float(values['blind_fault_range']),
+                                require_first_return=bool(values['require_first_return']))
     pose = tuple(float(v) for v in values['initial_pose'])
     if len(pose) != 3 or not all(math.isfinite(v) for v in pose):
         raise ValueError(f'initial_pose must be 3 finite numbers [x, y, yaw], got {list(pose)}')
