@@ -128,6 +128,18 @@ def claim(name, x, y=0.0, stamp=0.0):
     return Claim(name, stamp, (x, y, 0.0), (0.0, 0.0), 0.0)
 
 
+def test_fleet_filter__its_own_name_from_afar_is_another_robot_with_the_same_name():
+    f = FleetFilter('me')  # name_clash_distance 1 m
+    assert f.offer(claim('me', 3.0, stamp=10.0), 10.0) == 'own_name'  # own position unknown
+    f.set_own_position((0.0, 0.0))
+    assert f.offer(claim('me', 0.03, stamp=10.0), 10.0) == 'own_name'  # its echo
+    assert f.last_clash is None
+    assert f.offer(claim('me', 3.0, 4.0, stamp=10.1), 10.1) == 'name_clash'
+    assert f.last_clash == (3.0, 4.0, 5.0)
+    assert f.refused['name_clash'] == 1 and f.refused['own_name'] == 2
+    assert f.neighbours((0.0, 0.0), 10.1) == []  # refused either way: never a neighbour
+
+
 def test_fleet_filter__refuses_stale_future_fast_and_jumping_claims():
     f = FleetFilter('me', FleetFilterSettings(timeout_s=1.0, future_s=0.25, max_rate_hz=20.0,
                                               max_speed=0.6))

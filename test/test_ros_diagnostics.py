@@ -60,6 +60,8 @@ def test_health__fresh_sensors_and_full_rate_are_ok_with_the_state_as_message():
     ({'window': WindowStats(1.0, ticks=10, fleet_rejects=3)}, Level.WARN,
      '3 fleet states refused in 1.0 s'),
     ({'window': WindowStats(1.0, ticks=10, bad_messages=2)}, Level.WARN, '2 bad messages'),
+    ({'window': WindowStats(1.0, ticks=10, name_clashes=10)}, Level.WARN,
+     "10 fleet states under this robot's own name from elsewhere in 1.0 s: another robot"),
     ({'faults': ('LiDAR has returned nothing since start-up: ...',)}, Level.ERROR,
      'LiDAR has returned nothing since start-up'),
     ({'faults': ('odometry jumped 3.2 m', 'LiDAR lost every return'),
@@ -120,6 +122,8 @@ def test_health__routine_fleet_filter_refusals_are_not_rejects():
     # The own echo, two states of one robot back to back and far robots: the filter at work.
     assert fleet_rejects({'own_name': 459, 'rate': 22, 'far': 3}) == 0  # seen over DDS
     assert fleet_rejects({'rate': 22, 'jump': 2, 'stale': 1, 'future': 1}) == 4
+    # another robot under this one's name: a warning of its own (name_clashes), not a reject
+    assert fleet_rejects({'name_clash': 10, 'stale': 1}) == 1
 
 
 @pytest.mark.parametrize('field, value', [('control_rate_hz', 0.0), ('sensor_timeout_s', -1.0),

@@ -290,6 +290,7 @@ def test_navigator__refuses_future_stale_and_jumping_fleet_states(ros, untrained
         pub.publish(fleet_msg('stale', -1.0, 1.0, stamp_in(node, -5.0)))
         flip[0] = -flip[0]
         pub.publish(fleet_msg('jumper', -1.0, 1.5 * flip[0], stamp_in(node)))  # 3 m per 0.1 s
+        pub.publish(fleet_msg('tb3_0', 2.0, -1.0, stamp_in(node)))  # a robot under its name
 
     rep = Repeater(claims, 10.0)
     try:
@@ -301,6 +302,8 @@ def test_navigator__refuses_future_stale_and_jumping_fleet_states(ros, untrained
         assert sum(f == ['ok'] for f in heard) >= 0.5 * len(heard), heard
         refused = status.last()['fleet_refused']
         assert refused.get('future') and refused.get('stale') and refused.get('jump'), refused
+        assert refused.get('name_clash') and refused.get('own_name'), refused  # + its echo
+        assert 'another robot publishes fleet states as' in out['/tb3_0'][1].output()
     finally:
         rep.stop()
 

@@ -4,14 +4,17 @@ Fleet-state hygiene: which claims on ``/fleet/states`` a robot lets push it.
 Anyone on the DDS domain can publish there, so every claimed neighbour is checked before the
 policy, the APF or the refinement sees it:
 
-* :meth:`FleetFilter.offer` (cheap, called for every message as it arrives): a stamp older than
-  ``timeout_s`` or more than ``future_s`` ahead of the reader's clock is refused; one name is
-  taken at most ``max_rate_hz`` times a second; a position that moved faster than
-  ``max_speed`` since the name's last accepted state is refused, and the name dropped for
-  ``timeout_s``; states farther than ``keep_radius`` from the robot are not kept; at most
-  ``max_names`` names are kept, a nearer newcomer evicting the farthest, so a flood of far or
-  rotating names cannot crowd out the real neighbours and a large fleet keeps its nearest, not
-  its first.
+* :meth:`FleetFilter.offer` (cheap, called for every message as it arrives): a state under the
+  robot's own name is its own echo, refused; one farther than ``name_clash_distance`` from where
+  the robot is comes from another robot with the same name (or someone publishing as it):
+  refused too, as ``name_clash`` (each of the two would ignore the other; the node warns that
+  names must be unique); a stamp older than ``timeout_s`` or more than ``future_s`` ahead of
+  the reader's clock is refused; one name is taken at most ``max_rate_hz`` times a second; a
+  position that moved faster than ``max_speed`` since the name's last accepted state is
+  refused, and the name dropped for ``timeout_s``; states farther than ``keep_radius`` from
+  the robot are not kept; at most ``max_names`` names are kept, a nearer newcomer evicting the
+  farthest, so a flood of far or rotating names cannot crowd out the real neighbours and a
+  large fleet keeps its nearest, not its first.
 * :meth:`FleetFilter.neighbours`: the fresh states within ``comm_radius``, nearest first.
 * :func:`phantom_mask`: a claimed neighbour in the LiDAR's clear line of sight, within its
   range, with no return near where its disc should be, is a phantom; one behind a nearer
@@ -53,10 +56,13 @@ class FleetFilterSettings:
     jump_slack: float = 0.1  # [m] allowed on top of max_speed * dt (noise, localisation)
     comm_radius: float = 3.5  # [m] neighbours farther away are not used
     keep_radius: float = 5.0  # [m] states farther away are not kept (>= comm_radius)
+    # [m] a state under the robot's own name this far from it is another robot's (its own
+    # echo is ~0.1 s old: a few cm; a relocalisation jump of more than this reads as one too)
+    name_clash_distance: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ('timeout_s', 'future_s', 'max_speed', 'jump_slack', 'comm_radius',
-                     'keep_radius'):
+                     'keep_radius', 'name_clash_distance'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f'{name} must be a finite number >= 0, got {value}')
@@ -69,7 +75,7 @@ class FleetFilterSettings:
                              f'({self.comm_radius})')
 
 
-REFUSALS = ('own_name', 'stale', 'future', 'rate', 'jump', 'far', 'full')
+REFUSALS = ('own_name', 'name_clash', 'stale', 'future', 'rate', 'jump', 'far', 'full')
 
 
 class FleetFilter:
@@ -83,6 +89,7 @@ class FleetFilter:
         self._quarantine: dict[str, float] = {}  # name -> until when its claims are refused
         self._window: dict[str, list] = {}  # name -> [start of this second [s], claims taken]
         self.refused = dict.fromkeys(REFUSALS, 0)
+        self.last_clash: tuple[float, float, float] | None = None  # (x, y, distance) [m]
 
     def __len__(self) -> int:
         return len(self._states)
@@ -110,6 +117,10 @@ class FleetFilter:
     def _check(self, claim: Claim, now: float) -> str:
         s = self.settings
         if claim.name == self.own_name:
+            dist = self._distance(claim)  # (0 while the robot's own position is unknown)
+            if dist > s.name_clash_distance:
+                self.last_clash = (claim.pose[0], claim.pose[1], dist)
+                return 'name_clash'
             return 'own_name'
         age = now - claim.stamp
         if age > s.timeout_s:

@@ -94,6 +94,7 @@ class HealthCounters:
     refine_failures: int = 0  # ticks whose refinement could not keep d_safe
     fleet_rejects: int = 0  # fleet states refused as suspect (see fleet_rejects())
     bad_messages: int = 0  # messages of any topic refused
+    name_clashes: int = 0  # fleet states under the robot's own name from another robot
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,7 @@ class WindowStats:
     refine_failures: int = 0
     fleet_rejects: int = 0
     bad_messages: int = 0
+    name_clashes: int = 0
 
     @property
     def tick_rate_hz(self) -> float | None:
@@ -122,7 +124,8 @@ class HealthWindow:
     ticks of a 10 Hz loop, 8 or 12 Hz, and would call a healthy loop slow.
     """
 
-    COUNTERS = ('ticks', 'overruns', 'refine_failures', 'fleet_rejects', 'bad_messages')
+    COUNTERS = ('ticks', 'overruns', 'refine_failures', 'fleet_rejects', 'bad_messages',
+                'name_clashes')
 
     def __init__(self, start: HealthCounters, min_window_s: float = 1.0) -> None:
         self.min_window_s = min_window_s  # [s]
@@ -150,7 +153,7 @@ class HealthWindow:
 
         return WindowStats(max(0.0, now.stamp - prev.stamp), delta('ticks'), delta('overruns'),
                            delta('refine_failures'), delta('fleet_rejects'),
-                           delta('bad_messages'))
+                           delta('bad_messages'), delta('name_clashes'))
 
 
 @dataclass(frozen=True)
@@ -207,8 +210,14 @@ class HealthSummary:
 
 
 def fleet_rejects(refused: Mapping[str, int]) -> int:
-    """Count the fleet-state refusals worth a warning (all but :data:`ROUTINE_FLEET_REFUSALS`)."""
-    return sum(n for reason, n in refused.items() if reason not in ROUTINE_FLEET_REFUSALS)
+    """
+    Count the fleet-state refusals worth a warning as suspect states.
+
+    All but :data:`ROUTINE_FLEET_REFUSALS` and ``name_clash`` (a robot's own name in use by
+    another: counted in :attr:`HealthCounters.name_clashes`, a warning of its own).
+    """
+    return sum(n for reason, n in refused.items()
+               if reason not in ROUTINE_FLEET_REFUSALS and reason != 'name_clash')
 
 
 def _fmt(x: float | None, digits: int = 3, none: str = 'never') -> str:
@@ -262,6 +271,10 @@ def assess(summary: HealthSummary, thresholds: HealthThresholds) -> tuple[Level,
                                      f'{w.duration_s:.1f} s'))
     if w.bad_messages:
         findings.append((Level.WARN, f'{w.bad_messages} bad messages'))
+    if w.name_clashes:  # each of the two robots ignores the other's states
+        findings.append((Level.WARN, f"{w.name_clashes} fleet states under this robot's own "
+                                     f'name from elsewhere in {w.duration_s:.1f} s: another '
+                                     'robot has the same name (robot names must be unique)'))
     if not findings:
         return Level.OK, summary.state
     worst = max(level for level, _ in findings)

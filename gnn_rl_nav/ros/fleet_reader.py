@@ -33,6 +33,7 @@ FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT
                            history=HistoryPolicy.KEEP_LAST)
 BATCH_S = 0.005  # [s] the reader sleeps this long after taking more than one message
 WAIT_S = 0.5  # [s] longest wait for a message (then it checks whether the context is shut down)
+CLASH_LOG_S = 5.0  # [s] between two errors about another robot using this robot's name
 
 
 class FleetReader:
@@ -46,6 +47,7 @@ class FleetReader:
     def __init__(self, node: Node, topic: str, own_name: str, settings: FleetFilterSettings,
                  on_bad) -> None:
         self._clock = node.get_clock()
+        self._logger = node.get_logger()
         self._on_bad = on_bad
         self._lock = threading.Lock()
         self._filter = FleetFilter(own_name, settings)
@@ -95,7 +97,15 @@ class FleetReader:
             return
         now = self._clock.now().nanoseconds * 1e-9
         with self._lock:
-            self._filter.offer(state, now)
+            reason = self._filter.offer(state, now)
+            clash = self._filter.last_clash
+        if reason == 'name_clash':
+            x, y, dist = clash
+            self._logger.error(
+                f"another robot publishes fleet states as {state.name!r}, this robot's name "
+                f"(at ({x:.2f}, {y:.2f}), {dist:.2f} m away): the two ignore each other's "
+                'states; give every robot its own robot_name (or namespace)',
+                throttle_duration_sec=CLASH_LOG_S)
 
     # -- for the tick and the parameter callback --------------------------------------------
     @property

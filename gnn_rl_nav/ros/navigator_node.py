@@ -956,7 +956,7 @@ class NavigatorNode(LifecycleNode):
             refine_failures=self._refine_failures,
             fleet_rejects=fleet_rejects(refused) + self._bad['fleet'],
             bad_messages=sum(n for k, n in self._bad.items() if k != 'fleet')
-            + self._pose_input.bad_fixes)
+            + self._pose_input.bad_fixes, name_clashes=refused.get('name_clash', 0))
         return NavigatorView(
             robot=s.robot_name, world_frame=s.world_frame, state=state, reason=reason,
             scan_age_s=scan_age, odom_age_s=odom_age,
