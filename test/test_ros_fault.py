@@ -8,6 +8,7 @@ namespaces and worlds) to keep the suite short; the README's fault table lists t
 """
 
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -303,7 +304,12 @@ def test_navigator__refuses_future_stale_and_jumping_fleet_states(ros, untrained
         refused = status.last()['fleet_refused']
         assert refused.get('future') and refused.get('stale') and refused.get('jump'), refused
         assert refused.get('name_clash') and refused.get('own_name'), refused  # + its echo
-        assert 'another robot publishes fleet states as' in out['/tb3_0'][1].output()
+        log = out['/tb3_0'][1].output()
+        assert 'another robot publishes fleet states as' in log
+        # (stamped 10 s ahead and 5 s ago when sent; the hop adds milliseconds)
+        assert re.search(r"fleet states from 'future' are stamped (9\.9|10\.0)\d s ahead", log)
+        assert re.search(r"fleet states from 'stale' are stamped 5\.[01]\d s ago", log)
+        assert 'chrony' in log
     finally:
         rep.stop()
 

@@ -34,6 +34,7 @@ FLEET_SUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT
 BATCH_S = 0.005  # [s] the reader sleeps this long after taking more than one message
 WAIT_S = 0.5  # [s] longest wait for a message (then it checks whether the context is shut down)
 CLASH_LOG_S = 5.0  # [s] between two errors about another robot using this robot's name
+SKEW_LOG_S = 10.0  # [s] between two warnings about fleet states stamped too far off
 
 
 class FleetReader:
@@ -98,7 +99,8 @@ class FleetReader:
         now = self._clock.now().nanoseconds * 1e-9
         with self._lock:
             reason = self._filter.offer(state, now)
-            clash = self._filter.last_clash
+            clash, age = self._filter.last_clash, self._filter.last_age
+            limits = self._filter.settings
         if reason == 'name_clash':
             x, y, dist = clash
             self._logger.error(
@@ -106,6 +108,18 @@ class FleetReader:
                 f"(at ({x:.2f}, {y:.2f}), {dist:.2f} m away): the two ignore each other's "
                 'states; give every robot its own robot_name (or namespace)',
                 throttle_duration_sec=CLASH_LOG_S)
+        elif reason == 'future':  # a Raspberry Pi without network time starts with its own
+            self._logger.warning(
+                f'fleet states from {state.name!r} are stamped {-age:.2f} s ahead of this '
+                f"robot's clock (more than {limits.future_s:g} s): refused; are the robots' "
+                'clocks synchronised (chrony / NTP on every robot)?',
+                throttle_duration_sec=SKEW_LOG_S)
+        elif reason == 'stale':
+            self._logger.warning(
+                f'fleet states from {state.name!r} are stamped {age:.2f} s ago (more than '
+                f'fleet_timeout_s {limits.timeout_s:g} s): refused; a slow link, or clocks '
+                'out of sync (chrony / NTP on every robot)?',
+                throttle_duration_sec=SKEW_LOG_S)
 
     # -- for the tick and the parameter callback --------------------------------------------
     @property
