@@ -70,7 +70,7 @@ def test_scan_memory__a_lidar_empty_from_start_up_is_blind_until_its_first_retur
         assert check.fault and 'since start-up' in check.reason, check
     assert not mem.observe(wall_ahead(3.0), (0.0, 0.0, 0.0), 0.6).fault  # it returned
     assert not mem.observe(EMPTY, (0.0, 0.0, 0.0), 0.8).fault  # 3 m: beyond fault_range
-    mem.reset()  # the scan topic went away: the next sensor has to return something again
+    mem.reset()  # forget everything: the sensor has to return something again
     assert mem.observe(EMPTY, (0.0, 0.0, 0.0), 1.0).fault
     # switched off while latched (a robot in the open): the next empty scan releases it
     mem.settings = ScanMemorySettings(require_first_return=False)

@@ -80,7 +80,9 @@ def _completed_circle4(out, capsys, *extra: str) -> dict:
 def test_demo__four_navigator_processes_cross_the_circle_all_reaching_without_collision(
         domain, tmp_path, shipped_policy, capsys):
     m = _completed_circle4(tmp_path / 'demo', capsys)
-    assert m['min_separation_m'] >= 0.21  # (rounded to 0.1 mm: a touch is under 0.21)
+    # (a touch is a centre distance under 0.21 m, counted exactly above; rounded to 0.1 mm a
+    # near touch can read 0.21)
+    assert m['min_separation_m'] >= 0.21
     for r in m['per_robot']:
         assert r['goal_distance_m'] < 0.25 and r['path_length_m'] >= r['straight_line_m'] - 0.3
     assert all(n['overruns'] is not None for n in m['navigators'].values())
@@ -93,7 +95,7 @@ def test_demo__a_waffle_pi_fleet_keeps_its_larger_body_clear(domain, tmp_path, s
     # told the model, so d_safe is 0.315 m from the centre (the burger's 0.2 m would let the
     # body reach past the clearance the refinement keeps).
     m = _completed_circle4(tmp_path / 'demo', capsys, '--robot-model', 'waffle_pi')
-    assert m['min_separation_m'] >= 0.44  # (rounded to 0.1 mm: a touch is under 0.44)
+    assert m['min_separation_m'] >= 0.44  # (as above: a touch is under 0.44 m, rounded)
 
 
 def test_fleet__a_start_that_times_out_says_what_the_dds_graph_holds(domain, tmp_path,

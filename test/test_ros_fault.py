@@ -94,7 +94,9 @@ def test_navigator__blind_lidar_of_every_kind_stops_says_so_and_resumes_on_retur
             assert 'LiDAR' in msg['reason'], msg
         time.sleep(2.0)
         for ns, (robot, _, status) in out.items():
-            late = robot.cmds_since(first_zero_after(robot, t_blind))
+            t_zero = first_zero_after(robot, t_blind)
+            assert t_zero - t_blind < 1.0, f'{ns} stopped {t_zero - t_blind:.2f} s late'
+            late = robot.cmds_since(t_zero)
             assert late and not any(moving(c) for c in late), f'{ns} drove blind'
             assert status.last()['state'] == 'stopped'
     finally:
@@ -306,10 +308,11 @@ def test_navigator__refuses_future_stale_and_jumping_fleet_states(ros, untrained
         assert refused.get('name_clash') and refused.get('own_name'), refused  # + its echo
         log = out['/tb3_0'][1].output()
         assert 'another robot publishes fleet states as' in log
-        # (stamped 10 s ahead and 5 s ago when sent; the hop adds milliseconds)
-        assert re.search(r"fleet states from 'future' are stamped (9\.9|10\.0)\d s ahead", log)
-        assert re.search(r"fleet states from 'stale' are stamped 5\.[01]\d s ago", log)
-        assert 'chrony' in log
+        # (stamped 10 s ahead and 5 s ago when sent; the hop and the reader add a little)
+        ahead = re.search(r"fleet states from 'future' are stamped ([\d.]+) s ahead", log)
+        ago = re.search(r"fleet states from 'stale' are stamped ([\d.]+) s ago", log)
+        assert ahead and 9.0 < float(ahead[1]) <= 10.05 and 'chrony' in log, log
+        assert ago and 4.95 <= float(ago[1]) < 6.0, log
     finally:
         rep.stop()
 
@@ -450,7 +453,9 @@ def test_navigator__refused_goals_cancel_the_previous_goal_and_stop_it(ros, untr
         time.sleep(0.5)
         cmds = robot.cmds_since(t0)
         assert cmds and not moving(cmds[-1]), f'{ns} still driving: {cmds[-3:]}'
-        assert not any(moving(c) for c in robot.cmds_since(first_zero_after(robot, t0)))
+        t_zero = first_zero_after(robot, t0)
+        assert t_zero - t0 < 1.0, f'{ns} stopped {t_zero - t0:.2f} s after the refused goal'
+        assert not any(moving(c) for c in robot.cmds_since(t_zero))
 
 
 def test_navigator__odometry_jump_stops_it_until_odometry_is_consistent(ros, untrained_policy):

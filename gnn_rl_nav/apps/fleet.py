@@ -357,8 +357,12 @@ def _plan(cfg: FleetConfig) -> _Plan:
         raise ValueError(f'policy file {policy} does not exist')
     log_dir = Path(cfg.log_dir or tempfile.mkdtemp(prefix='gnn_rl_nav_fleet_'))
     log_dir.mkdir(parents=True, exist_ok=True)
+    # The fake world's LiDAR is simulated (it cannot be dead), and the paper's open maps start
+    # robots beyond its 3.5 m reach: on a robot the node's default holds such a robot until its
+    # LiDAR returns something (require_first_return); `--param require_first_return:=true`
+    # runs the default here too (circle 6: one robot waited 26 s for a neighbour to come near).
     nav_params = {'method': method, 'policy': str(policy), 'robot_model': cfg.robot_model,
-                  **cfg.navigator_params}
+                  'require_first_return': False, **cfg.navigator_params}
     world_params = {'mode': 'sim', 'world': spec.source, 'send_goals': False,
                     'robot_model': cfg.robot_model,
                     **({'robots': cfg.robots} if cfg.robots else {}),
@@ -523,8 +527,11 @@ def _watch(cfg: FleetConfig, monitor: FleetMonitor, procs: list[Process], t0: fl
             if cfg.run_for_s is not None and now - t0 > cfg.run_for_s:
                 return 'stopped', f'ran for {cfg.run_for_s:g} s'
             active = [r.name for r in (world.robots if world else []) if r.state == 'active']
+            navs = monitor.last_nav()  # what each says it is doing (a robot held, waiting)
+            why = [f'{n} ({navs[n].state}: {navs[n].reason})' if n in navs else n
+                   for n in active]
             return 'timeout', (f'{len(active)} robot(s) still driving {now - t0:.0f} s after '
-                               f"the goals: {', '.join(active)}")
+                               f"the goals: {', '.join(why)}")
         if world is not None and now - last_report > 10.0:
             last_report = now
             say(f't = {now - t0:5.1f} s: {world.reached} reached, {world.collided} collided')

@@ -98,7 +98,7 @@ class ScanMemory:
         self._times = np.zeros(0)
 
     def reset(self) -> None:
-        """Forget everything, the blind-sensor latch included (the scan topic went away)."""
+        """Forget everything, the blind-sensor latch and the first return included."""
         self.clear()
         self._last_nearest = math.inf
         self.returned = False

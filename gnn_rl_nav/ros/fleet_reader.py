@@ -16,7 +16,9 @@ a robot with no neighbour (~1.5 ms of CPU per 10 Hz tick on this project's VM, i
 
 from __future__ import annotations
 
+import math
 import threading
+import time
 
 from nav_msgs.msg import Odometry
 import rclpy
@@ -49,6 +51,7 @@ class FleetReader:
                  on_bad) -> None:
         self._clock = node.get_clock()
         self._logger = node.get_logger()
+        self._logged: dict[str, float] = {}  # refusal reason -> when last logged (monotonic)
         self._on_bad = on_bad
         self._lock = threading.Lock()
         self._filter = FleetFilter(own_name, settings)
@@ -101,25 +104,31 @@ class FleetReader:
             reason = self._filter.offer(state, now)
             clash, age = self._filter.last_clash, self._filter.last_age
             limits = self._filter.settings
+        if reason not in ('name_clash', 'future', 'stale') or now <= 0.0:
+            return  # (a simulated clock before its first /clock reads 0: nothing to say)
+        # throttled here: rclpy's own throttle inspects the caller's frame on every call,
+        # which a flood of refused states would pay per message
+        mono = time.monotonic()
+        if mono - self._logged.get(reason, -math.inf) < (
+                CLASH_LOG_S if reason == 'name_clash' else SKEW_LOG_S):
+            return
+        self._logged[reason] = mono
         if reason == 'name_clash':
             x, y, dist = clash
             self._logger.error(
                 f"another robot publishes fleet states as {state.name!r}, this robot's name "
                 f"(at ({x:.2f}, {y:.2f}), {dist:.2f} m away): the two ignore each other's "
-                'states; give every robot its own robot_name (or namespace)',
-                throttle_duration_sec=CLASH_LOG_S)
+                'states; give every robot its own robot_name (or namespace)')
         elif reason == 'future':  # a Raspberry Pi without network time starts with its own
             self._logger.warning(
                 f'fleet states from {state.name!r} are stamped {-age:.2f} s ahead of this '
                 f"robot's clock (more than {limits.future_s:g} s): refused; are the robots' "
-                'clocks synchronised (chrony / NTP on every robot)?',
-                throttle_duration_sec=SKEW_LOG_S)
+                'clocks synchronised (chrony / NTP on every robot)?')
         elif reason == 'stale':
             self._logger.warning(
                 f'fleet states from {state.name!r} are stamped {age:.2f} s ago (more than '
                 f'fleet_timeout_s {limits.timeout_s:g} s): refused; a slow link, or clocks '
-                'out of sync (chrony / NTP on every robot)?',
-                throttle_duration_sec=SKEW_LOG_S)
+                'out of sync (chrony / NTP on every robot)?')
 
     # -- for the tick and the parameter callback --------------------------------------------
     @property
@@ -136,6 +145,11 @@ class FleetReader:
         with self._lock:
             self._filter.set_own_position(xy)
             return self._filter.neighbours(xy, now)
+
+    def set_own_position(self, xy) -> None:
+        """Set where the robot is (world [m]): its own echo on the topic comes from there."""
+        with self._lock:
+            self._filter.set_own_position(xy)
 
     def refused(self) -> dict[str, int]:
         """Refusals so far by reason (only the reasons that happened)."""

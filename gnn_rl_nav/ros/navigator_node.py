@@ -375,6 +375,7 @@ class NavigatorNode(LifecycleNode):
         self._gate.hold('lifecycle', 'unconfigured: configure and activate to drive')
         with self._lock:
             self._pipe = self._scans = self._memory = None
+        self._gate.release('blind')  # judged again from the first scan after configure
         self._set_lifecycle('unconfigured')
         return TransitionCallbackReturn.SUCCESS
 
@@ -817,6 +818,9 @@ class NavigatorNode(LifecycleNode):
             self._last_state = state
 
     def _publish_fleet_state(self, s: NodeSettings, stamp, pose, vel) -> None:
+        # where the robot says it is: its echo comes back from there (inactive too: a robot
+        # carried while inactive must not read its own echo as another robot's, a name clash)
+        self._fleet.set_own_position(pose[:2])
         self._fleet_pub.publish(conv.fleet_state_to_cdr(
             s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
             s.world_frame))
