@@ -720,6 +720,8 @@ class NavigatorNode(LifecycleNode):
 
     def _tick(self) -> None:
         t0 = time.perf_counter()
+        if self._sim_time:  # a tick that /clock ran: not stalled (the watchdog may not know yet)
+            self._check_clock()
         self._sensors.poll()  # the odometry up to now
         now = self._now()
         self._last_tick = now
