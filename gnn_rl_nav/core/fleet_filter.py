@@ -90,7 +90,6 @@ class FleetFilter:
         self._window: dict[str, list] = {}  # name -> [start of this second [s], claims taken]
         self.refused = dict.fromkeys(REFUSALS, 0)
         self.last_clash: tuple[float, float, float] | None = None  # (x, y, distance) [m]
-        self.last_age: float = 0.0  # [s] reader's clock - stamp of the last claim checked
 
     def __len__(self) -> int:
         return len(self._states)
@@ -124,7 +123,6 @@ class FleetFilter:
                 return 'name_clash'
             return 'own_name'
         age = now - claim.stamp
-        self.last_age = age
         if age > s.timeout_s:
             return 'stale'
         if age < -s.future_s:

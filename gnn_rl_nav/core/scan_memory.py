@@ -19,10 +19,10 @@ space. Physics and memory can:
   while scans stay empty and clears on the first scan with a return.
 * Until the sensor has returned anything at all (since start-up, or since :meth:`reset`), a scan
   without a return is a fault too when ``require_first_return`` is set (the default): a LiDAR
-  that is dead, unplugged or covered from the start has no earlier return to lose, and would
-  otherwise read as open space. A robot that starts with nothing within the sensor's reach
-  (outdoors, a hall wider than 7 m) waits for a return; ``require_first_return`` off lets it
-  drive.
+  that is dead or covered from the start (its driver still publishing) has no earlier return to
+  lose, and would otherwise read as open space. A robot that starts with nothing within the
+  sensor's reach (outdoors, a hall wider than 7 m) waits for a return; ``require_first_return``
+  off lets it drive.
 
 Scans here are in the policy convention (:func:`gnn_rl_nav.core.observation.adapt_scan`):
 ``(beams,)`` ranges [m], beam k at ``2*pi*k/beams`` from the heading, "no return" =

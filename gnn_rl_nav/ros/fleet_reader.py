@@ -102,7 +102,7 @@ class FleetReader:
         now = self._clock.now().nanoseconds * 1e-9
         with self._lock:
             reason = self._filter.offer(state, now)
-            clash, age = self._filter.last_clash, self._filter.last_age
+            clash = self._filter.last_clash
             limits = self._filter.settings
         if reason not in ('name_clash', 'future', 'stale') or now <= 0.0:
             return  # (a simulated clock before its first /clock reads 0: nothing to say)
@@ -113,6 +113,7 @@ class FleetReader:
                 CLASH_LOG_S if reason == 'name_clash' else SKEW_LOG_S):
             return
         self._logged[reason] = mono
+        age = now - state.stamp  # [s] (what the filter judged)
         if reason == 'name_clash':
             x, y, dist = clash
             self._logger.error(
