@@ -15,7 +15,8 @@ import sys
 import threading
 import time
 
-from geometry_msgs.msg import PoseStamped
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -33,7 +34,9 @@ from ros_helpers import (
 )
 from sensor_msgs.msg import LaserScan
 
+from gnn_rl_nav.core.health import Level
 from gnn_rl_nav.ros import conversions as conv
+from gnn_rl_nav.ros.diagnostics import level_of
 
 pytestmark = pytest.mark.slow
 
@@ -546,3 +549,53 @@ def test_navigator__goal_in_odom_frame_is_counted_as_a_bad_goal(ros, untrained_p
     msg.header.frame_id = 'odom'
     robot.goal_pub.publish(msg)
     status.wait_for(lambda m: m['bad_messages']['goal'] >= 1, 5.0)
+
+
+# -- another node on the robot's cmd_vel --------------------------------------------------------
+def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
+        ros, untrained_policy):
+    # A teleop left running, a second navigator, a stray script: the base would take both
+    # nodes' commands. The rogue here sends zeros at 5 Hz, so every motion on the topic is the
+    # navigator's; /shared_ok allows the sharing and keeps driving beside the same rogue.
+    robots = {'/shared': (World.room(), (0.0, 0.0, 0.0), {'drive': False}),
+              '/shared_ok': (World.room(), (0.0, 0.0, 0.0),
+                             {'drive': False, 'params': {'allow_shared_cmd_vel': True}})}
+    diag = ros.session.record(DiagnosticArray, '/diagnostics')
+    out = start(ros, untrained_policy, robots)
+    for robot, _, _ in out.values():
+        robot.send_goal(2.5, 0.0)
+    for ns, (robot, _, _) in out.items():
+        wait_until(lambda r=robot: any(moving(c) for c in r.cmds), 20.0, f'{ns} driving')
+    node = ros.session.node
+    rogues = {ns: node.create_publisher(TwistStamped, f'{ns}/cmd_vel', 10) for ns in out}
+    zero = TwistStamped()
+    pub = Repeater(lambda: [r.publish(zero) for r in rogues.values()], 5.0)
+    t_rogue = time.monotonic()
+    try:
+        robot, _, status = out['/shared']
+        t_held, msg = status.wait_for(lambda m: m['state'] == 'stopped', 10.0, since=t_rogue,
+                                      what='/shared held while another node publishes on cmd_vel')
+        assert 'other nodes publish on /shared/cmd_vel' in msg['reason'], msg
+        assert node.get_name() in msg['reason'], msg
+        time.sleep(2.0)
+        # (the rogue's zeros arrive too: the navigator's stop is read from its status; a tick
+        # sends its command before its status)
+        assert not any(moving(c) for c in robot.cmds_since(t_held + 0.2)), 'drove while shared'
+        assert status.last()['state'] == 'stopped'
+        # /diagnostics: ERROR (a fault, not an operator's hold), naming the other node
+        diag.wait_for(lambda m: any(
+            s.name == 'gnn_rl_nav: shared' and level_of(s) is Level.ERROR
+            and 'other nodes publish on' in s.message for s in m.status), 10.0, since=t_held,
+            what='an ERROR diagnostic of /shared naming the other cmd_vel publisher')
+        ok_robot, _, ok_status = out['/shared_ok']
+        assert any(moving(c) for c in ok_robot.cmds_since(time.monotonic() - 1.0)), \
+            '/shared_ok stopped although allow_shared_cmd_vel is set'
+        assert ok_status.last()['state'] == 'navigating', ok_status.last()
+    finally:
+        pub.stop()
+    for r in rogues.values():
+        node.destroy_publisher(r)
+    t_gone = time.monotonic()
+    robot, _, _ = out['/shared']
+    wait_until(lambda: any(moving(c) for c in robot.cmds_since(t_gone)), 10.0,
+               '/shared driving once the other publisher is gone')

@@ -156,8 +156,11 @@ LOG_THROTTLE_S = 5.0  # [s] between two warnings about the same kind of bad mess
 GOAL_DUPLICATE_S = 1.0  # [s] the same goal message arriving on both goal subscriptions
 SHUTDOWN_ACK_S = 0.3  # [s] longest wait for the base to acknowledge the last zero
 # the holds that are faults (/diagnostics ERROR), not an operator's doing (pause, fleet stop,
-# lifecycle, shutdown): a blind LiDAR, an odometry jump, a stalled /clock, an internal error
-FAULT_HOLDS = frozenset({'blind', 'odom', 'clock', 'internal'})
+# lifecycle, shutdown): a blind LiDAR, an odometry jump, a stalled /clock, an internal error,
+# another node publishing on this robot's cmd_vel
+FAULT_HOLDS = frozenset({'blind', 'odom', 'clock', 'internal', 'cmd_vel_shared'})
+# [s] between two looks at who else publishes on cmd_vel (a graph query, on the watchdog thread)
+CMD_PEERS_CHECK_S = 1.0
 EXIT_CODE_CONFIG = 2  # a configuration mistake (the CLI's convention)
 # Test hook (the fault-matrix tests): every tick also spins the CPU this long [s], holding the
 # GIL as a slow Python tick would; unset on robots.
@@ -306,6 +309,8 @@ class NavigatorNode(LifecycleNode):
         # cost more CPU than the control itself).
         self._watchdog_stop = threading.Event()
         self._watchdog_wake = threading.Event()  # a command that starts the robot; closing
+        self._cmd_peers_at = -math.inf  # [s] monotonic time of the last look (_check_cmd_peers)
+        self._cmd_peers: tuple[str, ...] = ()
         self._watchdog = threading.Thread(target=self._watchdog_loop, name='watchdog',
                                           daemon=True)
         # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py)
@@ -461,6 +466,9 @@ class NavigatorNode(LifecycleNode):
             self._progress.progress_m = settings.stuck_progress_m
         self._fleet.set_settings(settings.fleet)
         self._gate.sensor_timeout_s = settings.sensor_timeout_s
+        if settings.allow_shared_cmd_vel != old.allow_shared_cmd_vel:
+            self._cmd_peers_at = -math.inf  # the watchdog looks again at once
+            self._watchdog_wake.set()
         if settings.control_rate_hz != old.control_rate_hz:
             self._timer.timer_period_ns = int(settings.period * 1e9)
         self.get_logger().info('parameters changed: ' + ', '.join(
@@ -672,11 +680,45 @@ class NavigatorNode(LifecycleNode):
             if not waiting:
                 self._listen_until = None
                 self._gate.release('fleet_stop_listen')
+        if time.monotonic() - self._cmd_peers_at >= CMD_PEERS_CHECK_S:
+            self._cmd_peers_at = time.monotonic()
+            self._check_cmd_peers()
         now = self._now()
         if self._gate.watchdog(now):
             reasons = self._gate.holds() + self._gate.stale(now)
             self.get_logger().warning(f'watchdog stop: {"; ".join(reasons)}',
                                       throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _check_cmd_peers(self) -> None:
+        """
+        Hold the robot while another node publishes on its cmd_vel (``allow_shared_cmd_vel``).
+
+        The base would take both nodes' commands (a teleop left running, a second navigator for
+        the same robot, a stray script): neither the clearance nor the stops hold then. A second
+        node under this node's own name counts too (two navigators started for one robot).
+        """
+        topic = self._cmd_pub.topic_name
+        me = (self.get_namespace(), self.get_name())
+        writers = [(i.node_namespace, i.node_name)
+                   for i in self.get_publishers_info_by_topic(topic)]
+        others = [w for w in writers if w != me]
+        if writers.count(me) > 1:  # this node has one cmd_vel publisher
+            others += [me] * (writers.count(me) - 1)
+        peers = tuple(sorted({ns.rstrip('/') + '/' + name for ns, name in others}))
+        if peers != self._cmd_peers:
+            self._cmd_peers = peers
+            if peers:
+                self.get_logger().error(
+                    f'other nodes publish on {topic}: {", ".join(peers)}; the base takes their '
+                    'commands too' + ('' if self._settings.allow_shared_cmd_vel else
+                                      ': holding the robot until they stop'))
+            else:
+                self.get_logger().info(f'no other node publishes on {topic} any more')
+        if peers and not self._settings.allow_shared_cmd_vel:
+            self._gate.hold('cmd_vel_shared', f'other nodes publish on {topic}: '
+                            f'{", ".join(peers)} (stop them, or set allow_shared_cmd_vel)')
+        else:
+            self._gate.release('cmd_vel_shared')
 
     def _check_clock(self) -> None:
         """

@@ -167,6 +167,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'orientation is reached as before)'),
     ParamSpec('goal_yaw_tolerance', 0.1,
               'heading error that counts as aligned (align_goal_heading) [rad]', 0.01, math.pi),
+    ParamSpec('allow_shared_cmd_vel', False,
+              'drive while another node publishes on this cmd_vel too (false: hold the robot '
+              'and report a fault while one does: the base would take both commands)'),
 )
 PARAMETER_NAMES = tuple(p.name for p in PARAMETERS)
 
@@ -216,6 +219,7 @@ class NodeSettings:
     autostart: bool = True
     align_goal_heading: bool = False
     goal_yaw_tolerance: float = 0.1  # [rad]
+    allow_shared_cmd_vel: bool = False
 
     @property
     def period(self) -> float:
@@ -358,4 +362,5 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         cmd_vel_stamped=bool(values['cmd_vel_stamped']), inference=values['inference'],
         autostart=bool(values['autostart']),
         align_goal_heading=bool(values['align_goal_heading']),
-        goal_yaw_tolerance=_positive('goal_yaw_tolerance', values['goal_yaw_tolerance'], 'rad'))
+        goal_yaw_tolerance=_positive('goal_yaw_tolerance', values['goal_yaw_tolerance'], 'rad'),
+        allow_shared_cmd_vel=bool(values['allow_shared_cmd_vel']))
