@@ -50,6 +50,7 @@
     align_goal_heading: false         # at the goal, turn in place to the goal pose's heading
     goal_yaw_tolerance: 0.1           # [rad] heading error counted as aligned
     allow_shared_cmd_vel: false       # another cmd_vel publisher holds the robot (a fault)
+    scan_mount: [0.0, 0.0, 0.0]       # [m, m, rad] LiDAR in base frame; burger [-0.032, 0.0, 0.0]
     # pose source (gnn_rl_nav/ros/pose_input.py)
     pose_source: odom                 # odom | localization (fixes correct odometry) (r/o)
     localization_topic: amcl_pose     # PoseWithCovarianceStamped fixes (slam_toolbox: pose)

@@ -336,8 +336,10 @@ class Tb3StandIn(Node):
 
     def __init__(self, context: Context, world: World, namespace: str, start_pose,
                  stamped: bool = True, scan_hz: float = 5.0, odom_hz: float = 20.0,
-                 physics_hz: float = 50.0, drive: bool = True):
+                 physics_hz: float = 50.0, drive: bool = True,
+                 scan_mount: tuple[float, float, float] = (0.0, 0.0, 0.0)):
         super().__init__('tb3_stand_in', namespace=namespace, context=context)
+        self.scan_mount = scan_mount  # [m, m, rad] where its LiDAR sits in its base frame
         self.world = world
         self.name = namespace.strip('/')
         self.start = tuple(float(v) for v in start_pose)
@@ -440,7 +442,10 @@ class Tb3StandIn(Node):
         if not self.scan_enabled:
             return
         pose = self.pose
-        ranges = self.world.ray_cast(pose[:2], self._angles + pose[2], exclude=self.name)
+        mx, my, myaw = self.scan_mount
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        origin = pose[:2] + np.array((c * mx - s * my, s * mx + c * my))
+        ranges = self.world.ray_cast(origin, self._angles + pose[2] + myaw, exclude=self.name)
         ranges = np.where((ranges >= 0.12) & (ranges <= 3.5), ranges, 0.0)  # LDS-01: 0 = none
         msg = LaserScan()
         msg.header.stamp = self.get_clock().now().to_msg()

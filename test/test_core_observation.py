@@ -9,6 +9,7 @@ import torch
 from gnn_rl_nav.core.observation import (
     adapt_scan,
     build_observation,
+    check_mount,
     ObservationSpec,
     scan_points,
     ScanStack,
@@ -106,6 +107,68 @@ def test_adapt_scan__bad_scans_raise_a_clear_value_error(ranges, kwargs, message
     args.update(kwargs)
     with pytest.raises(ValueError, match=message):
         adapt_scan(ranges, spec=SPEC, **args)
+
+
+ROOM = (-1.0, 1.3, -0.8, 1.1)  # [m] xmin, xmax, ymin, ymax of a room around the base (no symmetry)
+
+
+def _room_ranges(x: float, y: float, ang: np.ndarray) -> np.ndarray:
+    """Ranges [m] from (x, y) to the inside of :data:`ROOM` along the angles [rad]."""
+    xmin, xmax, ymin, ymax = ROOM
+    c, s = np.cos(ang), np.sin(ang)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        tx = np.where(c > 0, (xmax - x) / c, np.where(c < 0, (xmin - x) / c, np.inf))
+        ty = np.where(s > 0, (ymax - y) / s, np.where(s < 0, (ymin - y) / s, np.inf))
+    return np.minimum(tx, ty)
+
+
+@pytest.mark.parametrize('mount', [(-0.032, 0.0, 0.0), (-0.064, 0.0, 0.0),
+                                   (0.05, -0.03, math.pi), (0.0, 0.0, 0.5 * math.pi)])
+def test_adapt_scan__a_mounted_lidar_is_read_from_the_base_centre(mount):
+    # A Turtlebot3 burger's LiDAR sits 3.2 cm behind the base's centre (waffle 6.4 cm), one can
+    # be turned: read as if at the centre, a wall ahead reads that much farther.
+    ranges = _room_ranges(mount[0], mount[1], mount[2] + np.arange(360) * (2 * math.pi / 360))
+    args = (0.0, 2 * math.pi / 360, 0.12, 3.5, SPEC)
+    beams = adapt_scan(ranges, *args, mount=mount)
+    ang = SPEC.beam_angles()
+    # straight ahead, left, behind and right: the walls' distances (the nearest beam)
+    for k, d in zip((0, 45, 90, 135), (ROOM[1], ROOM[3], -ROOM[0], -ROOM[2]), strict=True):
+        assert beams[k] == pytest.approx(d, abs=1e-4), (k, beams[k])
+
+    # each bin reads a range the centre sees within its 2 degrees (and the beam's one)
+    width = 2 * math.pi / SPEC.beams
+    near = _room_ranges(0.0, 0.0, ang[:, None] + np.linspace(-width, width, 41)[None])
+    lo, hi = near.min(1) - 1e-3, near.max(1) + 1e-3
+
+    def within_bins(b):
+        return np.all((b >= lo) & (b <= hi))
+
+    assert within_bins(beams)
+    assert not within_bins(adapt_scan(ranges, *args)), 'read as if at the centre it fits too'
+
+
+def test_adapt_scan__no_mount_is_the_scan_as_it_was():
+    ranges = _room_ranges(0.0, 0.0, np.arange(360) * (2 * math.pi / 360))
+    args = (0.0, 2 * math.pi / 360, 0.12, 3.5, SPEC)
+    assert np.array_equal(adapt_scan(ranges, *args, mount=[0.0, 0.0, 0.0]),
+                          adapt_scan(ranges, *args))
+
+
+def test_adapt_scan__a_mounted_lidar_keeps_no_returns_as_no_returns():
+    ranges = np.zeros(360)
+    ranges[:10] = 1.0  # ten returns ahead of the LiDAR, nothing elsewhere
+    beams = adapt_scan(ranges, 0.0, 2 * math.pi / 360, 0.12, 3.5, SPEC,
+                       mount=(-0.032, 0.0, math.pi))  # turned: its beam 0 looks behind
+    assert np.all(beams[[90, 91, 92, 93]] < 1.1) and beams[0] == SPEC.range_max
+    assert int(np.sum(beams < SPEC.range_max)) == 5
+
+
+@pytest.mark.parametrize('mount, message', [
+    ([0.0, 0.0], 'x, y, yaw'), ([0.0, math.nan, 0.0], 'finite'), ('abc', 'x, y, yaw'),
+    ([0.4, 0.4, 0.0], 'more than 0.5 m')])
+def test_check_mount__refuses_what_is_not_a_lidar_on_the_robot(mount, message):
+    with pytest.raises(ValueError, match=message):
+        check_mount(mount)
 
 
 def test_scan_stack__fills_with_the_first_scan_and_keeps_the_newest_last():

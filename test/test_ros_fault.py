@@ -599,3 +599,22 @@ def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
     robot, _, _ = out['/shared']
     wait_until(lambda: any(moving(c) for c in robot.cmds_since(t_gone)), 10.0,
                '/shared driving once the other publisher is gone')
+
+
+# -- a LiDAR mounted turned round -----------------------------------------------------------------
+def test_navigator__scan_mount_reads_a_lidar_turned_round_from_the_base_centre(
+        ros, untrained_policy):
+    # The LiDAR faces backward, 3 cm behind the centre (an LD08 put on turned): its beam 0 sees
+    # what is behind the robot. With scan_mount the wall 0.65 m ahead is where it is; were the
+    # mount ignored, the wall would read as behind the robot and the way ahead as free.
+    mount = (-0.03, 0.0, math.pi)
+    robots = {'/turned': (World.room(extra=[((WALL_X, -2.0), (WALL_X, 2.0))]), (0.0, 0.0, 0.0),
+                          {'scan_mount': mount, 'params': {'scan_mount': list(mount)}})}
+    out = start(ros, untrained_policy, robots)
+    robot, _, status = out['/turned']
+    robot.send_goal(2.5, 0.0)
+    status.wait_for(lambda m: m['goal'] is not None, 15.0, what='/turned has the goal')
+    time.sleep(8.0)
+    assert not robot.trace.collided, robot.trace.collision_reason
+    assert robot.trace.min_wall_clearance > 0.15, robot.trace.min_wall_clearance
+    assert robot.pose[0] < WALL_X - 0.15

@@ -64,6 +64,10 @@ class ObservationSpec:
         return np.arange(self.beams) * (2.0 * math.pi / self.beams)
 
 
+NO_MOUNT = (0.0, 0.0, 0.0)  # a LiDAR at the base's centre, facing ahead
+MAX_MOUNT_OFFSET = 0.5  # [m] farthest a LiDAR may sit from the robot's centre (scan_mount)
+
+
 def adapt_scan(
     ranges,
     angle_min: float,
@@ -72,6 +76,7 @@ def adapt_scan(
     range_max: float,
     spec: ObservationSpec = ObservationSpec(),
     angle_max: float | None = None,
+    mount: tuple[float, float, float] = NO_MOUNT,
 ) -> np.ndarray:
     """
     Resample a LaserScan-like reading into the policy's beams.
@@ -91,6 +96,11 @@ def adapt_scan(
     :param spec: the policy's observation spec.
     :param angle_max: if given, the scan's length is checked against
         ``(angle_max - angle_min) / angle_increment + 1`` (within 2 readings).
+    :param mount: the LiDAR's pose in the robot's base frame ``(x [m], y [m], yaw [rad])``
+        (:func:`check_mount`). The policy's beams are seen from the base's centre, so each
+        return is moved there first (its point in the base frame, then its range and angle from
+        the centre, Turtlebot3 burger ``(-0.032, 0, 0)``); a no-return keeps its beam's
+        direction. ``(0, 0, 0)``: the scan is taken at the centre (the simulator's).
     :return: (spec.beams,) float32 ranges [m].
     :raises ValueError: empty scan, non-finite or zero angle increment, bad sensor limits,
         negative readings, or a length that does not match the angles.
@@ -122,8 +132,12 @@ def adapt_scan(
             & (r <= range_max)
             & (r >= spec.range_min)
         )
-    reading = np.where(valid, np.minimum(r, spec.range_max), spec.range_max)
-    idx = _policy_bins(r.size, float(angle_min), float(angle_increment), spec.beams)
+    if tuple(mount) == NO_MOUNT:
+        reading = np.where(valid, np.minimum(r, spec.range_max), spec.range_max)
+        idx = _policy_bins(r.size, float(angle_min), float(angle_increment), spec.beams)
+    else:
+        reading, idx = _from_mount(r, valid, float(angle_min), float(angle_increment),
+                                   check_mount(mount), spec)
     out = np.full(spec.beams, np.inf)
     np.minimum.at(out, idx, reading)
     covered = np.isfinite(out)
@@ -135,6 +149,39 @@ def adapt_scan(
         gap = np.minimum(gap, spec.beams - gap)
         out = out[have[np.argmin(gap, axis=1)]]
     return out.astype(np.float32)
+
+
+def check_mount(mount) -> tuple[float, float, float]:
+    """
+    Check a LiDAR mount ``(x [m], y [m], yaw [rad])`` in the base frame; return it as floats.
+
+    :raises ValueError: not three finite numbers, or a position more than
+        :data:`MAX_MOUNT_OFFSET` from the centre (a LiDAR off the robot).
+    """
+    try:
+        x, y, yaw = (float(v) for v in mount)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'scan_mount must be [x, y, yaw], got {mount!r}') from exc
+    if not all(math.isfinite(v) for v in (x, y, yaw)):
+        raise ValueError(f'scan_mount must be 3 finite numbers [x, y, yaw], got {[x, y, yaw]}')
+    if math.hypot(x, y) > MAX_MOUNT_OFFSET:
+        raise ValueError(f'scan_mount ({x:g}, {y:g}) m is more than {MAX_MOUNT_OFFSET:g} m from '
+                         "the robot's centre")
+    return x, y, yaw
+
+
+def _from_mount(r: np.ndarray, valid: np.ndarray, angle_min: float, angle_increment: float,
+                mount: tuple[float, float, float], spec: ObservationSpec
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Return the readings (size,) [m] and policy bins (size,) of a scan taken at ``mount``."""
+    mx, my, myaw = mount
+    ang = angle_min + myaw + angle_increment * np.arange(r.size)  # [rad] in the base frame
+    rv = np.where(valid, r, 0.0)
+    px, py = mx + rv * np.cos(ang), my + rv * np.sin(ang)  # [m] the returns from the centre
+    theta = np.where(valid, np.arctan2(py, px), ang)
+    reading = np.where(valid, np.minimum(np.hypot(px, py), spec.range_max), spec.range_max)
+    idx = np.rint(np.mod(theta, 2.0 * math.pi) / (2.0 * math.pi / spec.beams)).astype(np.int64)
+    return reading, idx % spec.beams
 
 
 @functools.lru_cache(maxsize=16)

@@ -27,7 +27,7 @@ import numpy as np
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
-from gnn_rl_nav.core.observation import adapt_scan, ObservationSpec
+from gnn_rl_nav.core.observation import adapt_scan, NO_MOUNT, ObservationSpec
 
 Pose2D = tuple[float, float, float]  # (x [m], y [m], yaw [rad])
 
@@ -52,16 +52,19 @@ def stamp_to_sec(stamp: Time) -> float:
 
 
 # -- scans -----------------------------------------------------------------------------------
-def scan_to_beams(msg: LaserScan, spec: ObservationSpec) -> np.ndarray:
+def scan_to_beams(msg: LaserScan, spec: ObservationSpec,
+                  mount: tuple[float, float, float] = NO_MOUNT) -> np.ndarray:
     """
     Resample a LaserScan (LDS-01/02, RPLIDAR, Gazebo) to the policy's (spec.beams,) ranges [m].
+
+    ``mount``: the LiDAR's pose in the base frame (x [m], y [m], yaw [rad]), see ``adapt_scan``.
 
     :raises ValueError: from :func:`gnn_rl_nav.core.observation.adapt_scan` (empty scan, bad
         angles or limits, a length that does not match ``angle_min``/``angle_max``).
     """
     ranges = np.asarray(msg.ranges, dtype=np.float64)
     return adapt_scan(ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                      spec, angle_max=msg.angle_max)
+                      spec, angle_max=msg.angle_max, mount=mount)
 
 
 # -- poses and odometry ----------------------------------------------------------------------

@@ -498,7 +498,7 @@ class NavigatorNode(LifecycleNode):
         if pipe is None:
             return  # unconfigured: the scan's beam count is not known yet
         try:
-            beams = conv.scan_to_beams(msg, pipe.spec)
+            beams = conv.scan_to_beams(msg, pipe.spec, pipe.settings.scan_mount)
         except ValueError as exc:
             with self._lock:
                 if self._scans is not None:

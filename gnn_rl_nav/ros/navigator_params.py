@@ -19,7 +19,7 @@ import math
 import os
 
 from gnn_rl_nav.core.fleet_filter import FleetFilterSettings
-from gnn_rl_nav.core.observation import ObservationSpec
+from gnn_rl_nav.core.observation import check_mount, NO_MOUNT, ObservationSpec
 from gnn_rl_nav.core.robot import (
     AUTO_MODEL,
     BURGER,
@@ -167,6 +167,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'orientation is reached as before)'),
     ParamSpec('goal_yaw_tolerance', 0.1,
               'heading error that counts as aligned (align_goal_heading) [rad]', 0.01, math.pi),
+    ParamSpec('scan_mount', [0.0, 0.0, 0.0],
+              "the LiDAR's pose in the robot's base frame [x [m], y [m], yaw [rad]]: each "
+              "return is moved to the base's centre, where the policy sees from (Turtlebot3 "
+              'burger [-0.032, 0.0, 0.0], waffle and waffle_pi [-0.064, 0.0, 0.0]; '
+              '[0, 0, 0]: scans taken at the centre, as the fake world publishes them)'),
     ParamSpec('allow_shared_cmd_vel', False,
               'drive while another node publishes on this cmd_vel too (false: hold the robot '
               'and report a fault while one does: the base would take both commands)'),
@@ -220,6 +225,7 @@ class NodeSettings:
     align_goal_heading: bool = False
     goal_yaw_tolerance: float = 0.1  # [rad]
     allow_shared_cmd_vel: bool = False
+    scan_mount: tuple[float, float, float] = NO_MOUNT  # [m, m, rad] LiDAR in the base frame
 
     @property
     def period(self) -> float:
@@ -363,4 +369,5 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         autostart=bool(values['autostart']),
         align_goal_heading=bool(values['align_goal_heading']),
         goal_yaw_tolerance=_positive('goal_yaw_tolerance', values['goal_yaw_tolerance'], 'rad'),
-        allow_shared_cmd_vel=bool(values['allow_shared_cmd_vel']))
+        allow_shared_cmd_vel=bool(values['allow_shared_cmd_vel']),
+        scan_mount=check_mount(values['scan_mount']))
