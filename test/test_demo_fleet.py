@@ -93,8 +93,10 @@ def test_demo__a_waffle_pi_fleet_keeps_its_larger_body_clear(domain, tmp_path, s
                                                                capsys):
     # The world simulates waffle pis (R 0.22 m: two touch at 0.44 m) and every navigator is
     # told the model, so d_safe is 0.315 m from the centre (the burger's 0.2 m would let the
-    # body reach past the clearance the refinement keeps).
-    m = _completed_circle4(tmp_path / 'demo', capsys, '--robot-model', 'waffle_pi')
+    # body reach past the clearance the refinement keeps). Their LiDARs sit where a waffle
+    # pi's does, 6.4 cm behind the centre: the world casts from there, the navigators know it.
+    m = _completed_circle4(tmp_path / 'demo', capsys, '--robot-model', 'waffle_pi',
+                           '--scan-mount=-0.064,0,0')
     assert m['min_separation_m'] >= 0.44  # (as above: a touch is under 0.44 m, rounded)
 
 
@@ -119,3 +121,7 @@ def test_demo_and_record__user_mistakes_are_one_line_and_exit_2(tmp_path, capsys
     assert 'exists already' in capsys.readouterr().err
     assert cli.main(['demo', '--world', 'atlantis', '--out', str(tmp_path / 'd')]) == 2
     assert "world 'atlantis'" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as stop:  # (argparse's own exit)
+        cli.main(['demo', '--scan-mount', '1,2', '--out', str(tmp_path / 'd')])
+    assert stop.value.code == 2
+    assert 'scan_mount must be [x, y, yaw]' in capsys.readouterr().err

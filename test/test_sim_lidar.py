@@ -170,3 +170,23 @@ def test_lidar__matches_the_reference_on_scenario_maps_during_an_episode(name):
         for _ in range(40):
             world.step(goal_seeking_cmd(world))
         assert torch.allclose(world.scan(), reference_scan(world), atol=1e-9, rtol=0.0)
+
+
+def test_lidar__a_mounted_lidar_casts_from_its_mount_and_still_sees_the_others():
+    # The fake world's scan_mount: rays start at the LiDAR (0.5 m behind the centre here,
+    # turned round), the other robots' discs stay where those robots are.
+    sc = one_robot(x=2.0, y=1.0, yaw=0.0, others=[(2.0, 3.0)], boxes=[(3.0, 0.5, 3.5, 1.5)])
+    world = BatchedWorld(sc, lidar=LidarSpec(beams=360, range_max=10.0), dtype=torch.float64)
+    plain = world.raw_ranges()[0, 0]
+    world.lidar_mount = (-0.5, 0.0, math.pi)
+    mounted = world.raw_ranges()[0, 0]
+    assert plain[0] == pytest.approx(1.0)  # the box's face at x = 3 from x = 2
+    assert plain[180] == pytest.approx(2.0)  # the west wall
+    # from (1.5, 1.0), beam 0 looking west: the wall 1.5 m away; beam 180 east: the box at 1.5 m
+    assert mounted[0] == pytest.approx(1.5) and mounted[180] == pytest.approx(1.5)
+    # the other robot (radius R_s at (2, 3)) from (1.5, 1): its nearest beam reads the disc
+    # (beam 90 of a LiDAR turned round looks along -y: the south wall 1 m away)
+    towards = math.atan2(2.0, 0.5) - math.pi  # its bearing in the LiDAR's frame [rad]
+    k = round(math.remainder(towards, 2 * math.pi) % (2 * math.pi) / (2 * math.pi / 360)) % 360
+    assert mounted[k] == pytest.approx(math.hypot(0.5, 2.0) - world.robot.radius, abs=0.01)
+    assert mounted[90] == pytest.approx(1.0)

@@ -152,7 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     cfg = FleetConfig(world=world, robots=args.robots if args.world else None,
                       seed=args.seed if args.world else None, policy=args.policy,
                       method=args.method, navigator_params=parse_params(args.param),
-                      bag=out / 'bag', log_dir=out / 'logs', robot_model=args.robot_model)
+                      bag=out / 'bag', log_dir=out / 'logs', robot_model=args.robot_model,
+                      scan_mount=args.scan_mount)
     # --timeout covers the whole demo: start-up, the run, stopping and reporting.
     cfg.deadline = t0 + max(1.0, args.timeout - STOP_RESERVE_S)
     cfg.timeout_s = args.timeout

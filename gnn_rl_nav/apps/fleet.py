@@ -120,6 +120,8 @@ class FleetConfig:
     :ivar world_params: extra ``-p`` parameters of the fake world.
     :ivar robot_model: the Turtlebot3 model the world simulates and every navigator is told
         (``robot_model`` of both: its body radius, speed limits and ``d_safe``).
+    :ivar scan_mount: where each LiDAR sits in its robot's base frame (x [m], y [m], yaw [rad]),
+        ``scan_mount`` of the world and of every navigator; None: the centre.
     :ivar timeout_s: [s] after the goals are sent before the run is stopped.
     :ivar run_for_s: [s] stop this long after the goals even if robots are still driving
         (benchmarks); None: run until done or ``timeout_s``.
@@ -136,6 +138,7 @@ class FleetConfig:
     navigator_params: dict = field(default_factory=dict)
     world_params: dict = field(default_factory=dict)
     robot_model: str = 'burger'
+    scan_mount: tuple[float, float, float] | None = None
     timeout_s: float = 120.0
     run_for_s: float | None = None
     start_timeout_s: float = START_TIMEOUT_S
@@ -361,10 +364,11 @@ def _plan(cfg: FleetConfig) -> _Plan:
     # robots beyond its 3.5 m reach: on a robot the node's default holds such a robot until its
     # LiDAR returns something (require_first_return); `--param require_first_return:=true`
     # runs the default here too (circle 6: one robot waited 26 s for a neighbour to come near).
+    mount = {} if cfg.scan_mount is None else {'scan_mount': [float(v) for v in cfg.scan_mount]}
     nav_params = {'method': method, 'policy': str(policy), 'robot_model': cfg.robot_model,
-                  'require_first_return': False, **cfg.navigator_params}
+                  'require_first_return': False, **mount, **cfg.navigator_params}
     world_params = {'mode': 'sim', 'world': spec.source, 'send_goals': False,
-                    'robot_model': cfg.robot_model,
+                    'robot_model': cfg.robot_model, **mount,
                     **({'robots': cfg.robots} if cfg.robots else {}),
                     **({'seed': cfg.seed} if cfg.seed is not None else {}), **cfg.world_params}
     return _Plan(spec, method, policy, config_path('navigator.yaml'), log_dir, nav_params,
@@ -553,6 +557,20 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--robot-model', default='burger', choices=tuple(ROBOT_MODELS),
                         help='the Turtlebot3 the world simulates and the navigators drive '
                              '(default burger)')
+    parser.add_argument('--scan-mount', type=_mount, default=None, metavar='X,Y,YAW',
+                        help="where each LiDAR sits in its robot's base frame [m, m, rad]: "
+                             "the world casts the scans from there and every navigator's "
+                             'scan_mount says so (a burger: -0.032,0,0; default: the centre)')
+
+
+def _mount(text: str) -> tuple[float, float, float]:
+    """``'-0.032,0,0'`` -> ``(-0.032, 0.0, 0.0)`` (checked as the nodes check it)."""
+    from gnn_rl_nav.core.observation import check_mount
+
+    try:
+        return check_mount(text.split(','))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from exc
 
 
 def parse_params(items: list[str]) -> dict:

@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
                       policy=args.policy, method=args.method,
                       navigator_params=parse_params(args.param), timeout_s=args.timeout,
                       bag=args.out, compress=not args.no_compress, log_dir=args.logs,
-                      robot_model=args.robot_model)
+                      robot_model=args.robot_model, scan_mount=args.scan_mount)
     result = run_fleet(cfg)
     print(f'{result.outcome}: {result.reason}')
     if result.bag is not None:

@@ -51,6 +51,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import LaserScan
 from std_msgs.msg import String
 
+from gnn_rl_nav.core.observation import check_mount, NO_MOUNT
 from gnn_rl_nav.core.robot import BURGER, GOAL_TOLERANCE, ROBOT_MODELS, robot_spec, RobotSpec
 from gnn_rl_nav.core.status import WorldRobot, WorldStatus
 from gnn_rl_nav.ros import conversions as conv
@@ -95,6 +96,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('scan_beams', 360, 'beams per scan over 360 degrees [-] (LDS-01: 360)',
               8, 4096),
     ParamSpec('scan_noise_std', 0.0, 'Gaussian range noise on returns [m]', 0.0, 0.5),
+    ParamSpec('scan_mount', [0.0, 0.0, 0.0],
+              "where each robot's LiDAR sits in its base frame [x [m], y [m], yaw [rad]], its "
+              "scans cast from there (a Turtlebot3 burger's [-0.032, 0.0, 0.0]); tell the "
+              'navigators the same scan_mount'),
     ParamSpec('scan_stagger', True, "spread the robots' scans over the scan period"),
     ParamSpec('odom_rate_hz', 20.0, 'odometry rate per robot [Hz]', 1.0, 200.0),
     ParamSpec('physics_rate_hz', 60.0, 'integration rate of the kinematics [Hz]',
@@ -138,6 +143,7 @@ class SimSettings:
     publish_clock: bool = False
     time_scale: float = 1.0  # [-] simulated seconds per real second
     robot: RobotSpec = BURGER  # the simulated model (robot_model)
+    scan_mount: tuple[float, float, float] = NO_MOUNT  # [m, m, rad] LiDAR in the base frame
 
 
 def sim_settings(values: dict) -> SimSettings:
@@ -171,7 +177,7 @@ def sim_settings(values: dict) -> SimSettings:
         goal_tolerance=float(values['goal_tolerance']),
         world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'],
         publish_clock=bool(values['publish_clock']), time_scale=scale,
-        robot=robot_spec(values['robot_model']))
+        robot=robot_spec(values['robot_model']), scan_mount=check_mount(values['scan_mount']))
 
 
 def odom_pose(start: tuple[float, float, float], pose) -> tuple[float, float, float]:
@@ -229,6 +235,7 @@ class SimEngine:
                           noise_std=s.scan_noise_std, no_return=0.0)
         self.world = BatchedWorld(spec.scenario(), robot=self.robot_spec, lidar=lidar,
                                   dt=1.0 / s.physics_rate_hz, seed=0)
+        self.world.lidar_mount = s.scan_mount
         self.robots = [Robot(n, st, g) for n, st, g in
                        zip(spec.names, spec.starts, spec.goals, strict=True)]
         # The world's clock [s]: the steady one, or a simulated one from 0 (publish_clock).

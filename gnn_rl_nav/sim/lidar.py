@@ -179,6 +179,7 @@ def cast_rays(
     box_mask: torch.Tensor,
     robot_radius: float,
     max_range: float,
+    origin: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """
     Distance from each robot along each beam to the first surface.
@@ -193,6 +194,9 @@ def cast_rays(
     :param box_mask: (B, K) bool, True for real boxes.
     :param robot_radius: radius of every robot's disc [m] (the others are seen as discs).
     :param max_range: obstacles whose surface is farther than this are skipped [m].
+    :param origin: (B, N, 2) where each robot's rays start, world frame [m] (a LiDAR off the
+        robot's centre; ``yaw`` is then the LiDAR's heading); None: at ``pos``. The other
+        robots' discs stay at ``pos``.
     :return: (B, N, beams) ranges [m]: exact wherever ``<= max_range``, some value
         ``> max_range`` (often ``inf``) otherwise; 0 on every beam of a robot whose centre is
         inside a solid.
@@ -208,7 +212,8 @@ def cast_rays(
         f'boxes must be (B, K, 4) with B = {b}, got {tuple(boxes.shape)}'
     )
     flat_yaw = yaw.reshape(-1)
-    px, py = pos[..., 0], pos[..., 1]
+    eye = pos if origin is None else origin  # (B, N, 2) where the rays start [m]
+    px, py = eye[..., 0], eye[..., 1]
     width, height = map_size[:, 0, None], map_size[:, 1, None]  # (B, 1) [m]
     ranges = pos.new_full((b * n * beams,), INF)
     inside = (px < 0) | (px > width) | (py < 0) | (py > height)  # (B, N)
@@ -252,8 +257,8 @@ def cast_rays(
         _cast(table, ranges, idx // d, bearing - half, bearing + half, feats, _disc_kernel)
 
     # Boxes: axis-aligned in the world frame; the window spans the corners' bearings.
-    lo = boxes[:, None, :, :2] - pos[:, :, None, :]  # (B, N, K, 2) min corner - robot [m]
-    hi = boxes[:, None, :, 2:] - pos[:, :, None, :]
+    lo = boxes[:, None, :, :2] - eye[:, :, None, :]  # (B, N, K, 2) min corner - robot [m]
+    hi = boxes[:, None, :, 2:] - eye[:, :, None, :]
     box_dist = torch.linalg.vector_norm(torch.maximum(lo, -hi).clamp_min(0.0), dim=-1)
     box_valid = box_mask[:, None, :].expand_as(box_dist)
     in_box = box_valid & (lo < 0).all(dim=-1) & (hi > 0).all(dim=-1)

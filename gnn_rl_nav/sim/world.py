@@ -303,6 +303,9 @@ class BatchedWorld:
         if threads is not None and (not isinstance(threads, int) or threads < 1):
             raise ValueError(f'threads must be None or an int >= 1, got {threads!r}')
         self.threads = threads
+        # [m, m, rad] where the LiDAR sits in each robot's frame (the fake world's scan_mount);
+        # the training and evaluation worlds scan from the centre
+        self.lidar_mount = (0.0, 0.0, 0.0)
         self.dtype = dtype
         self.device = scenario.map_size.device
         self.num_robots = scenario.robots
@@ -470,12 +473,19 @@ class BatchedWorld:
         Noiseless distance to the first surface along each beam, no range filtering.
 
         :return: (B, N, beams) [m], exact up to ``range_max`` (beyond it, some larger value);
-            0 on every beam of a robot inside a solid.
+            0 on every beam of a robot inside a solid. Seen from ``lidar_mount`` in each robot's
+            frame (beam 0 along the LiDAR's heading).
         """
+        yaw, origin = self.yaw, None
+        if tuple(self.lidar_mount) != (0.0, 0.0, 0.0):
+            mx, my, myaw = self.lidar_mount
+            c, s = torch.cos(yaw), torch.sin(yaw)
+            origin = self.pos + torch.stack((c * mx - s * my, s * mx + c * my), dim=-1)
+            yaw = yaw + myaw
         return cast_rays(
             self.beam_table,
             self.pos,
-            self.yaw,
+            yaw,
             self.map_size,
             self.circles,
             self.circle_mask,
@@ -483,6 +493,7 @@ class BatchedWorld:
             self.box_mask,
             self.robot.radius,
             self.lidar.range_max,
+            origin=origin,
         )
 
     @_threaded
