@@ -171,7 +171,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               "the LiDAR's pose in the robot's base frame [x [m], y [m], yaw [rad]]: each "
               "return is moved to the base's centre, where the policy sees from (Turtlebot3 "
               'burger [-0.032, 0.0, 0.0], waffle and waffle_pi [-0.064, 0.0, 0.0]; '
-              '[0, 0, 0]: scans taken at the centre, as the fake world publishes them)'),
+              '[0, 0, 0]: scans taken at the centre, as the fake world casts them by default)'),
     ParamSpec('allow_shared_cmd_vel', False,
               'drive while another node publishes on this cmd_vel too (false: hold the robot '
               'and report a fault while one does: the base would take both commands)'),
