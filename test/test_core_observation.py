@@ -7,6 +7,8 @@ import pytest
 import torch
 
 from gnn_rl_nav.core.observation import (
+    _from_mount,
+    _policy_bins,
     adapt_scan,
     build_observation,
     check_mount,
@@ -147,11 +149,18 @@ def test_adapt_scan__a_mounted_lidar_is_read_from_the_base_centre(mount):
     assert not within_bins(adapt_scan(ranges, *args)), 'read as if at the centre it fits too'
 
 
-def test_adapt_scan__no_mount_is_the_scan_as_it_was():
-    ranges = _room_ranges(0.0, 0.0, np.arange(360) * (2 * math.pi / 360))
-    args = (0.0, 2 * math.pi / 360, 0.12, 3.5, SPEC)
-    assert np.array_equal(adapt_scan(ranges, *args, mount=[0.0, 0.0, 0.0]),
-                          adapt_scan(ranges, *args))
+def test_adapt_scan__the_mount_branch_at_zero_is_the_centre_branch():
+    # (a zero mount takes the centre branch; the mount branch must agree with it there)
+    rng = np.random.default_rng(5)
+    for size, incr in ((360, 2 * math.pi / 360), (228, -2 * math.pi / 228)):
+        r = rng.uniform(0.05, 4.0, size)
+        r[rng.random(size) < 0.2] = 0.0
+        valid = (r >= 0.12) & (r <= 3.5)
+        reading, idx = _from_mount(r, valid, 0.3, incr, (0.0, 0.0, 0.0), SPEC)
+        np.testing.assert_array_equal(idx, _policy_bins(size, 0.3, incr, SPEC.beams))
+        np.testing.assert_allclose(
+            reading, np.where(valid, np.minimum(r, SPEC.range_max), SPEC.range_max),
+            rtol=0.0, atol=1e-12)
 
 
 def test_adapt_scan__a_mounted_lidar_keeps_no_returns_as_no_returns():
@@ -163,12 +172,14 @@ def test_adapt_scan__a_mounted_lidar_keeps_no_returns_as_no_returns():
     assert int(np.sum(beams < SPEC.range_max)) == 5
 
 
-@pytest.mark.parametrize('mount, message', [
-    ([0.0, 0.0], 'x, y, yaw'), ([0.0, math.nan, 0.0], 'finite'), ('abc', 'x, y, yaw'),
-    ([0.4, 0.4, 0.0], 'more than 0.5 m')])
-def test_check_mount__refuses_what_is_not_a_lidar_on_the_robot(mount, message):
+@pytest.mark.parametrize('mount, limit, message', [
+    ([0.0, 0.0], 0.5, 'x, y, yaw'), ([0.0, math.nan, 0.0], 0.5, 'finite'),
+    ('abc', 0.5, 'x, y, yaw'), ([0.4, 0.4, 0.0], 0.5, 'more than 0.5 m'),
+    ([-0.32, 0.0, 0.0], 0.105, 'more than 0.105 m'),  # a typo for a burger's -0.032
+    ([0.0, 0.0, 180.0], 0.105, 'radians, not degrees')])
+def test_check_mount__refuses_what_is_not_a_lidar_on_the_robot(mount, limit, message):
     with pytest.raises(ValueError, match=message):
-        check_mount(mount)
+        check_mount(mount, limit)
 
 
 def test_scan_stack__fills_with_the_first_scan_and_keeps_the_newest_last():

@@ -192,13 +192,13 @@ def test_fake_world__latched_goals_when_asked_arrival_and_collision_named(ros, t
 
 def test_fake_world__scan_mount_casts_each_scan_from_the_lidar(ros):
     # room2: tb3_1 at (5, 2) facing -x, the box [2.6, 3.4] x [1.5, 2.5] ahead, the wall x = 6
-    # behind. Its LiDAR 0.4 m ahead of the centre (toward the box) and turned round: its beam 0
-    # looks at the wall behind the robot, its beam 180 at the box.
+    # behind. Its LiDAR 0.08 m ahead of the centre (toward the box) and turned round: its beam
+    # 0 looks at the wall behind the robot, its beam 180 at the box.
     scans = ros.session.record(LaserScan, '/tb3_1/scan', qos_profile_sensor_data)
-    proc, _ = start_world(ros, 'room2', scan_mount=[0.4, 0.0, math.pi])
+    proc, _ = start_world(ros, 'room2', scan_mount=[0.08, 0.0, math.pi])
     _, first = scans.wait_for(timeout=10.0)
-    assert first.ranges[0] == pytest.approx(1.0 + 0.4, abs=1e-3)  # the wall at x = 6
-    assert first.ranges[180] == pytest.approx(5.0 - 0.4 - 3.4, abs=1e-3)  # the box
+    assert first.ranges[0] == pytest.approx(1.0 + 0.08, abs=1e-3)  # the wall at x = 6
+    assert first.ranges[180] == pytest.approx(5.0 - 0.08 - 3.4, abs=1e-3)  # the box
     assert first.ranges[270] == pytest.approx(2.0, abs=1e-3)  # the robot's left (-y): y = 0
     assert proc.alive()
 

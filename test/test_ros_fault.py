@@ -573,9 +573,10 @@ def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
     t_rogue = time.monotonic()
     try:
         robot, _, status = out['/shared']
-        t_held, msg = status.wait_for(lambda m: m['state'] == 'stopped', 10.0, since=t_rogue,
-                                      what='/shared held while another node publishes on cmd_vel')
-        assert 'other nodes publish on /shared/cmd_vel' in msg['reason'], msg
+        t_held, msg = status.wait_for(
+            lambda m: m['state'] == 'stopped'
+            and 'other nodes publish on /shared/cmd_vel' in m['reason'], 10.0, since=t_rogue,
+            what='/shared held while another node publishes on cmd_vel')
         assert node.get_name() in msg['reason'], msg
         time.sleep(2.0)
         # (the rogue's zeros arrive too: the navigator's stop is read from its status; a tick
@@ -618,3 +619,6 @@ def test_navigator__scan_mount_reads_a_lidar_turned_round_from_the_base_centre(
     assert not robot.trace.collided, robot.trace.collision_reason
     assert robot.trace.min_wall_clearance > 0.15, robot.trace.min_wall_clearance
     assert robot.pose[0] < WALL_X - 0.15
+    # it drove (a robot that never moved would pass the above too)
+    assert any(moving(c) for c in robot.cmds)
+    assert np.hypot(*(robot.pose[:2] - np.asarray(robot.start[:2]))) > 0.05, robot.pose

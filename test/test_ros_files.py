@@ -69,7 +69,8 @@ def test_parameters__every_descriptor_has_a_description_and_numbers_a_range_and_
     ({'sensor_timeout_s': 0.0}, 'sensor_timeout_s'),
     ({'initial_pose': [0.0, 1.0]}, 'initial_pose'),
     ({'scan_mount': [-0.032, 0.0]}, 'scan_mount'),
-    ({'scan_mount': [0.6, 0.0, 0.0]}, r'scan_mount .* more than 0\.5 m'),  # off the robot
+    ({'scan_mount': [0.2, 0.0, 0.0]}, r'scan_mount .* more than 0\.105 m'),  # off a burger
+    ({'scan_mount': [0.0, 0.0, 180.0]}, 'radians, not degrees'),
     ({'comm_radius': 0.0}, 'comm_radius'),
     ({'max_lookahead': 0.2}, 'max_lookahead'),  # below the follower's 0.3 m lookahead
     ({'apf_max_shift': 0.0}, 'apf_max_shift'),

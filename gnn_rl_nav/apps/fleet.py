@@ -560,7 +560,8 @@ def add_fleet_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--scan-mount', type=_mount, default=None, metavar='X,Y,YAW',
                         help="where each LiDAR sits in its robot's base frame [m, m, rad]: "
                              "the world casts the scans from there and every navigator's "
-                             'scan_mount says so (a burger: -0.032,0,0; default: the centre)')
+                             'scan_mount says so (a burger: --scan-mount=-0.032,0,0; '
+                             'default: the centre)')
 
 
 def _mount(text: str) -> tuple[float, float, float]:

@@ -151,12 +151,14 @@ def adapt_scan(
     return out.astype(np.float32)
 
 
-def check_mount(mount) -> tuple[float, float, float]:
+def check_mount(mount, max_offset: float = MAX_MOUNT_OFFSET) -> tuple[float, float, float]:
     """
     Check a LiDAR mount ``(x [m], y [m], yaw [rad])`` in the base frame; return it as floats.
 
-    :raises ValueError: not three finite numbers, or a position more than
-        :data:`MAX_MOUNT_OFFSET` from the centre (a LiDAR off the robot).
+    :param max_offset: farthest the LiDAR may sit from the centre [m] (the nodes pass the
+        robot's radius: a LiDAR on the robot; a typo such as -0.32 for -0.032 is refused).
+    :raises ValueError: not three finite numbers, a position more than ``max_offset`` from the
+        centre, or a yaw of more than a turn (degrees given for radians).
     """
     try:
         x, y, yaw = (float(v) for v in mount)
@@ -164,9 +166,11 @@ def check_mount(mount) -> tuple[float, float, float]:
         raise ValueError(f'scan_mount must be [x, y, yaw], got {mount!r}') from exc
     if not all(math.isfinite(v) for v in (x, y, yaw)):
         raise ValueError(f'scan_mount must be 3 finite numbers [x, y, yaw], got {[x, y, yaw]}')
-    if math.hypot(x, y) > MAX_MOUNT_OFFSET:
-        raise ValueError(f'scan_mount ({x:g}, {y:g}) m is more than {MAX_MOUNT_OFFSET:g} m from '
-                         "the robot's centre")
+    if math.hypot(x, y) > max_offset:
+        raise ValueError(f'scan_mount ({x:g}, {y:g}) m is more than {max_offset:g} m from the '
+                         "robot's centre: the LiDAR must sit on the robot")
+    if abs(yaw) > 2.0 * math.pi:
+        raise ValueError(f'scan_mount yaw {yaw:g} is more than a turn: radians, not degrees')
     return x, y, yaw
 
 

@@ -177,7 +177,8 @@ def sim_settings(values: dict) -> SimSettings:
         goal_tolerance=float(values['goal_tolerance']),
         world_frame=values['world_frame'] or 'map', status_topic=values['status_topic'],
         publish_clock=bool(values['publish_clock']), time_scale=scale,
-        robot=robot_spec(values['robot_model']), scan_mount=check_mount(values['scan_mount']))
+        robot=robot_spec(values['robot_model']),
+        scan_mount=check_mount(values['scan_mount'], robot_spec(values['robot_model']).radius))
 
 
 def odom_pose(start: tuple[float, float, float], pose) -> tuple[float, float, float]:

@@ -310,7 +310,7 @@ class NavigatorNode(LifecycleNode):
         self._watchdog_stop = threading.Event()
         self._watchdog_wake = threading.Event()  # a command that starts the robot; closing
         self._cmd_peers_at = -math.inf  # [s] monotonic time of the last look (_check_cmd_peers)
-        self._cmd_peers: tuple[str, ...] = ()
+        self._cmd_peers: tuple = ((), ())  # (same-type writers, other-type writers) last seen
         self._watchdog = threading.Thread(target=self._watchdog_loop, name='watchdog',
                                           daemon=True)
         # /diagnostics and navigator/markers on their own low-rate timers (ros/health_output.py)
@@ -605,6 +605,8 @@ class NavigatorNode(LifecycleNode):
     def destroy_node(self) -> None:
         self._watchdog_stop.set()
         self._watchdog_wake.set()
+        if self._watchdog.is_alive() and self._watchdog is not threading.current_thread():
+            self._watchdog.join(timeout=1.0)  # (it may be in a graph query of this node)
         self._ticker.close()
         self._sensors.close()
         self._health_loop.close()
@@ -680,14 +682,20 @@ class NavigatorNode(LifecycleNode):
             if not waiting:
                 self._listen_until = None
                 self._gate.release('fleet_stop_listen')
-        if time.monotonic() - self._cmd_peers_at >= CMD_PEERS_CHECK_S:
-            self._cmd_peers_at = time.monotonic()
-            self._check_cmd_peers()
         now = self._now()
         if self._gate.watchdog(now):
             reasons = self._gate.holds() + self._gate.stale(now)
             self.get_logger().warning(f'watchdog stop: {"; ".join(reasons)}',
                                       throttle_duration_sec=LOG_THROTTLE_S)
+        # after the stop: a graph query that raises or waits must not delay it
+        if time.monotonic() - self._cmd_peers_at >= CMD_PEERS_CHECK_S:
+            self._cmd_peers_at = time.monotonic()
+            try:
+                self._check_cmd_peers()
+            except Exception as exc:  # noqa: BLE001 - a failed look keeps the last answer
+                if self.context.ok():
+                    self.get_logger().error(f'cmd_vel publisher check failed: {exc!r}',
+                                            throttle_duration_sec=LOG_THROTTLE_S)
 
     def _check_cmd_peers(self) -> None:
         """
@@ -695,28 +703,45 @@ class NavigatorNode(LifecycleNode):
 
         The base would take both nodes' commands (a teleop left running, a second navigator for
         the same robot, a stray script): neither the clearance nor the stops hold then. A second
-        node under this node's own name counts too (two navigators started for one robot).
+        node under this node's own name counts too (two navigators started for one robot, or
+        one that crashed and whose writer DDS has not yet timed out). A writer of another
+        message type (a Twist teleop on a TwistStamped cmd_vel) never reaches the base: logged
+        only. Where the graph does not list this node's own writer (a chain of remaps the query
+        resolves again), the look says nothing: logged, the last answer kept.
         """
         topic = self._cmd_pub.topic_name
         me = (self.get_namespace(), self.get_name())
-        writers = [(i.node_namespace, i.node_name)
-                   for i in self.get_publishers_info_by_topic(topic)]
-        others = [w for w in writers if w != me]
-        if writers.count(me) > 1:  # this node has one cmd_vel publisher
-            others += [me] * (writers.count(me) - 1)
-        peers = tuple(sorted({ns.rstrip('/') + '/' + name for ns, name in others}))
-        if peers != self._cmd_peers:
-            self._cmd_peers = peers
+        own_type = 'geometry_msgs/msg/' + ('TwistStamped' if self._settings.cmd_vel_stamped
+                                          else 'Twist')
+        infos = self.get_publishers_info_by_topic(topic)
+        writers = [((i.node_namespace, i.node_name), i.topic_type == own_type) for i in infos]
+        mine = sum(1 for w, _ in writers if w == me)
+        if mine == 0:
+            self.get_logger().warning(f'the ROS graph does not list this node as a publisher of '
+                                      f'{topic}: other publishers cannot be checked',
+                                      throttle_duration_sec=60.0)
+            return
+        same = [w for w, typed in writers if typed and w != me] + [me] * (mine - 1)
+        other_type = sorted({ns.rstrip('/') + '/' + name for (ns, name), typed in writers
+                             if not typed})
+        peers = tuple(sorted({ns.rstrip('/') + '/' + name for ns, name in same}))
+        if (peers, tuple(other_type)) != self._cmd_peers:
+            self._cmd_peers = (peers, tuple(other_type))
             if peers:
                 self.get_logger().error(
                     f'other nodes publish on {topic}: {", ".join(peers)}; the base takes their '
                     'commands too' + ('' if self._settings.allow_shared_cmd_vel else
                                       ': holding the robot until they stop'))
-            else:
+            if other_type:
+                self.get_logger().warning(
+                    f'{", ".join(other_type)} publish another message type than {own_type} on '
+                    f'{topic}: the base does not receive them (a Twist teleop?)')
+            if not peers and not other_type:
                 self.get_logger().info(f'no other node publishes on {topic} any more')
         if peers and not self._settings.allow_shared_cmd_vel:
             self._gate.hold('cmd_vel_shared', f'other nodes publish on {topic}: '
-                            f'{", ".join(peers)} (stop them, or set allow_shared_cmd_vel)')
+                            f'{", ".join(peers)} (stop them, or set allow_shared_cmd_vel; a '
+                            'crashed navigator of this name times out on its own)')
         else:
             self._gate.release('cmd_vel_shared')
 

@@ -370,4 +370,4 @@ def settings_from_values(values: dict, default_name: str) -> NodeSettings:
         align_goal_heading=bool(values['align_goal_heading']),
         goal_yaw_tolerance=_positive('goal_yaw_tolerance', values['goal_yaw_tolerance'], 'rad'),
         allow_shared_cmd_vel=bool(values['allow_shared_cmd_vel']),
-        scan_mount=check_mount(values['scan_mount']))
+        scan_mount=check_mount(values['scan_mount'], robot.radius))

@@ -54,6 +54,9 @@ def cast_subset(world: BatchedWorld, rows: torch.Tensor) -> torch.Tensor:
     :param rows: (M,) flat robot indices ``b * N + i``.
     :return: (M, beams) ranges [m] with the lidar's range filter, noise and dropout.
     """
+    if tuple(world.lidar_mount) != (0.0, 0.0, 0.0):
+        raise ValueError("cast_subset scans from the robots' centres: a world with a "
+                         'lidar_mount scans with BatchedWorld.scan')
     n = world.num_robots
     b_idx, i_idx = rows // n, rows % n
     pos = world.pos[b_idx, i_idx][:, None]  # (M, 1, 2)
