@@ -16,7 +16,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
@@ -559,7 +559,8 @@ def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
     # navigator's; /shared_ok allows the sharing and keeps driving beside the same rogue.
     robots = {'/shared': (World.room(), (0.0, 0.0, 0.0), {'drive': False}),
               '/shared_ok': (World.room(), (0.0, 0.0, 0.0),
-                             {'drive': False, 'params': {'allow_shared_cmd_vel': True}})}
+                             {'drive': False, 'params': {'allow_shared_cmd_vel': True}}),
+              '/twist': (World.room(), (0.0, 0.0, 0.0), {'drive': False})}
     diag = ros.session.record(DiagnosticArray, '/diagnostics')
     out = start(ros, untrained_policy, robots)
     for robot, _, _ in out.values():
@@ -567,9 +568,13 @@ def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
     for ns, (robot, _, _) in out.items():
         wait_until(lambda r=robot: any(moving(c) for c in r.cmds), 20.0, f'{ns} driving')
     node = ros.session.node
-    rogues = {ns: node.create_publisher(TwistStamped, f'{ns}/cmd_vel', 10) for ns in out}
-    zero = TwistStamped()
-    pub = Repeater(lambda: [r.publish(zero) for r in rogues.values()], 5.0)
+    # /twist's rogue writes plain Twist, which its TwistStamped base never receives: no hold
+    # (from a participant of its own: one participant has one type per topic)
+    other = ros.new_session().node
+    rogues = {ns: (other if ns == '/twist' else node).create_publisher(
+        Twist if ns == '/twist' else TwistStamped, f'{ns}/cmd_vel', 10) for ns in out}
+    zeros = {ns: Twist() if ns == '/twist' else TwistStamped() for ns in out}
+    pub = Repeater(lambda: [r.publish(zeros[ns]) for ns, r in rogues.items()], 5.0)
     t_rogue = time.monotonic()
     try:
         robot, _, status = out['/shared']
@@ -588,14 +593,15 @@ def test_navigator__another_cmd_vel_publisher_holds_it_as_a_fault_until_it_goes(
             s.name == 'gnn_rl_nav: shared' and level_of(s) is Level.ERROR
             and 'other nodes publish on' in s.message for s in m.status), 10.0, since=t_held,
             what='an ERROR diagnostic of /shared naming the other cmd_vel publisher')
-        ok_robot, _, ok_status = out['/shared_ok']
-        assert any(moving(c) for c in ok_robot.cmds_since(time.monotonic() - 1.0)), \
-            '/shared_ok stopped although allow_shared_cmd_vel is set'
-        assert ok_status.last()['state'] == 'navigating', ok_status.last()
+        for ns in ('/shared_ok', '/twist'):
+            ok_robot, _, ok_status = out[ns]
+            assert any(moving(c) for c in ok_robot.cmds_since(time.monotonic() - 1.0)), \
+                f'{ns} stopped'
+            assert ok_status.last()['state'] == 'navigating', ok_status.last()
     finally:
         pub.stop()
-    for r in rogues.values():
-        node.destroy_publisher(r)
+    for ns, r in rogues.items():
+        (other if ns == '/twist' else node).destroy_publisher(r)
     t_gone = time.monotonic()
     robot, _, _ = out['/shared']
     wait_until(lambda: any(moving(c) for c in robot.cmds_since(t_gone)), 10.0,
