@@ -711,8 +711,8 @@ class NavigatorNode(LifecycleNode):
         """
         topic = self._cmd_pub.topic_name
         me = (self.get_namespace(), self.get_name())
-        own_type = 'geometry_msgs/msg/' + ('TwistStamped' if self._settings.cmd_vel_stamped
-                                          else 'Twist')
+        kind = self._cmd_pub.msg_type  # e.g. geometry_msgs.msg.TwistStamped
+        own_type = f"{kind.__module__.split('.')[0]}/msg/{kind.__name__}"
         infos = self.get_publishers_info_by_topic(topic)
         writers = [((i.node_namespace, i.node_name), i.topic_type == own_type) for i in infos]
         mine = sum(1 for w, _ in writers if w == me)
@@ -721,12 +721,14 @@ class NavigatorNode(LifecycleNode):
                                       f'{topic}: other publishers cannot be checked',
                                       throttle_duration_sec=60.0)
             return
-        same = [w for w, typed in writers if typed and w != me] + [me] * (mine - 1)
-        other_type = sorted({ns.rstrip('/') + '/' + name for (ns, name), typed in writers
-                             if not typed})
-        peers = tuple(sorted({ns.rstrip('/') + '/' + name for ns, name in same}))
-        if (peers, tuple(other_type)) != self._cmd_peers:
-            self._cmd_peers = (peers, tuple(other_type))
+
+        def names(nodes) -> tuple[str, ...]:
+            return tuple(sorted({ns.rstrip('/') + '/' + name for ns, name in nodes}))
+
+        peers = names([w for w, typed in writers if typed and w != me] + [me] * (mine - 1))
+        other_type = names([w for w, typed in writers if not typed])
+        if (peers, other_type) != self._cmd_peers:
+            self._cmd_peers = (peers, other_type)
             if peers:
                 self.get_logger().error(
                     f'other nodes publish on {topic}: {", ".join(peers)}; the base takes their '

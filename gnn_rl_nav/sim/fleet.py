@@ -36,7 +36,12 @@ from typing import Callable
 import torch
 
 from gnn_rl_nav.core.geometry import wrap_angle
-from gnn_rl_nav.core.observation import build_observation, ObservationBatch, ObservationSpec
+from gnn_rl_nav.core.observation import (
+    build_observation,
+    NO_MOUNT,
+    ObservationBatch,
+    ObservationSpec,
+)
 from gnn_rl_nav.sim.lidar import cast_rays, others_index
 from gnn_rl_nav.sim.realism import RealismSettings
 from gnn_rl_nav.sim.world import ACTIVE, BatchedWorld, LidarSpec, REACHED, RobotSpec, Scenario
@@ -54,7 +59,7 @@ def cast_subset(world: BatchedWorld, rows: torch.Tensor) -> torch.Tensor:
     :param rows: (M,) flat robot indices ``b * N + i``.
     :return: (M, beams) ranges [m] with the lidar's range filter, noise and dropout.
     """
-    if tuple(world.lidar_mount) != (0.0, 0.0, 0.0):
+    if tuple(world.lidar_mount) != NO_MOUNT:
         raise ValueError("cast_subset scans from the robots' centres: a world with a "
                          'lidar_mount scans with BatchedWorld.scan')
     n = world.num_robots

@@ -27,6 +27,7 @@ from typing import Callable, TypeVar
 import torch
 
 from gnn_rl_nav.core.geometry import wrap_angle
+from gnn_rl_nav.core.observation import NO_MOUNT
 from gnn_rl_nav.core.robot import GOAL_TOLERANCE, RobotSpec, RobotState
 from gnn_rl_nav.sim.lidar import cast_rays, make_beam_table
 
@@ -305,7 +306,7 @@ class BatchedWorld:
         self.threads = threads
         # [m, m, rad] where the LiDAR sits in each robot's frame (the fake world's scan_mount);
         # the training and evaluation worlds scan from the centre
-        self.lidar_mount = (0.0, 0.0, 0.0)
+        self.lidar_mount = NO_MOUNT
         self.dtype = dtype
         self.device = scenario.map_size.device
         self.num_robots = scenario.robots
@@ -477,7 +478,7 @@ class BatchedWorld:
             frame (beam 0 along the LiDAR's heading).
         """
         yaw, origin = self.yaw, None
-        if tuple(self.lidar_mount) != (0.0, 0.0, 0.0):
+        if tuple(self.lidar_mount) != NO_MOUNT:
             mx, my, myaw = self.lidar_mount
             c, s = torch.cos(yaw), torch.sin(yaw)
             origin = self.pos + torch.stack((c * mx - s * my, s * mx + c * my), dim=-1)
