@@ -11,6 +11,10 @@
   <maintainer email="dev@gnn-rl-nav.invalid">gnn_rl_nav developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- the refinement's C kernels (gnn_rl_nav/core/refine/_ckernels.c; optional: without a
+       compiler and the Python headers the build leaves them out and the numpy kernels run) -->
+  <build_depend>python3-dev</build_depend>
+
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -3,7 +3,7 @@
 from glob import glob
 import os
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = 'gnn_rl_nav'
 
@@ -25,6 +25,15 @@ FULL_REQUIRES = [
 ]
 
 
+# The sqp refinement's inner loops in C (gnn_rl_nav/core/refine/_ckernels.c): built where a C
+# compiler and the Python headers are (optional: without them the install goes on and the
+# refinement runs its numpy kernels, the same answers, slower). No fused multiply-add, so that
+# the C loops give numpy's values bit for bit on every platform (aarch64 contracts by default).
+CKERNELS = Extension(PACKAGE + '.core.refine._ckernels', ['gnn_rl_nav/core/refine/_ckernels.c'],
+                     extra_compile_args=['-O2', '-ffp-contract=off', '-fno-fast-math'],
+                     optional=True)
+
+
 def _tree(src: str, dst_root: str) -> list:
     """List (install_dir, [files]) pairs that mirror the folder ``src`` under ``dst_root``."""
     pairs = []
@@ -39,6 +48,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    ext_modules=[CKERNELS],
     package_data={PACKAGE: ['policies/*.pt', 'policies/*.onnx', 'policies/*.md',
                            'policies/*.json']},
     data_files=[
@@ -56,7 +66,7 @@ setup(
         'orca': ['pyrvo2-danieldugas'],
         'train': FULL_REQUIRES + ['tensorboard'],
     },
-    zip_safe=True,
+    zip_safe=False,
     maintainer='gnn_rl_nav developers',
     maintainer_email='dev@gnn-rl-nav.invalid',
     description='Decentralized GNN + PPO + APF + Lagrangian navigation for Turtlebot3 fleets.',

@@ -24,7 +24,7 @@ pytestmark = pytest.mark.slow
 COLCON = Path(sys.executable).parent / 'colcon'
 IGNORE = shutil.ignore_patterns('.git', '.venv', 'build', 'install', 'log', 'out', 'runs',
                                 'checkpoints', '*.egg-info', '__pycache__', '.pytest_cache',
-                                '.ruff_cache')
+                                '.ruff_cache', '*.so')  # (*.so: colcon compiles its own)
 
 
 def _workspace(tmp_path: Path) -> Path:
@@ -62,11 +62,17 @@ def test_colcon_build__installs_navigator_under_lib_and_it_runs(ros, tmp_path,
     # The sourced environment imports the installed copy and finds the installed share.
     probe = _sourced(ws, f'{sys.executable} -c "import gnn_rl_nav.ros.navigator_node as m; '
                          'from gnn_rl_nav.resources import config_path; '
-                         'print(m.__file__); print(config_path(\'navigator.yaml\'))"', env)
+                         'from gnn_rl_nav.core.refine import kernels; '
+                         "print(m.__file__); print(config_path('navigator.yaml')); "
+                         'print(kernels.get().name)"', env)
     assert probe.returncode == 0, probe.stderr
-    module_file, config_file = probe.stdout.split()
+    module_file, config_file, kernel = probe.stdout.split()
     assert Path(module_file).is_relative_to(ws / 'install'), module_file
     assert Path(config_file) == share / 'config' / 'navigator.yaml'
+    # the build compiled the refinement's C kernels into the install space (a compiler is here)
+    if shutil.which('cc') or shutil.which('gcc'):
+        built = sorted((ws / 'install').rglob('_ckernels*.so'))
+        assert kernel == 'c' and built, (kernel, done.stdout[-2000:])
 
     # Self-check: the installed executable starts with the installed parameter file (and the
     # installed shipped policy once there is one), reports its status on the namespaced

@@ -103,6 +103,8 @@ from gnn_rl_nav.core.goal_check import (
 )
 from gnn_rl_nav.core.health import fleet_rejects, HealthCounters
 from gnn_rl_nav.core.observation import ObservationSpec, ScanStack
+from gnn_rl_nav.core.refine.kernels import C_MISSING as C_KERNELS_MISSING
+from gnn_rl_nav.core.refine.kernels import refinement_summary
 from gnn_rl_nav.core.runtime import build_observation
 from gnn_rl_nav.core.scan_memory import ScanMemory
 from gnn_rl_nav.core.settings import AT_GOAL, INVALID_INPUT, PolicyFileError, REFINE_FAILED_STOP
@@ -359,7 +361,13 @@ class NavigatorNode(LifecycleNode):
             self._scans = ScanStack(pipe.spec)
             self._memory = ScanMemory(pipe.spec, pipe.settings.memory)
         self._gate.hold('lifecycle', 'inactive: activate to drive')
-        self.get_logger().info(f'policy {pipe.policy_file} ({pipe.navigator.backend})')
+        self.get_logger().info(f'policy {pipe.policy_file} ({pipe.navigator.backend}); '
+                               f'refinement {refinement_summary(pipe.navigator.refiner())}')
+        if C_KERNELS_MISSING and pipe.navigator.refiner().name == 'sqp':
+            self.get_logger().warning(
+                'the refinement runs its numpy kernels (the same paths, about twice the CPU): '
+                f'the C kernels were not built ({C_KERNELS_MISSING}); reinstall the package '
+                'where a C compiler and the Python headers are')
         self._set_lifecycle('inactive')
         return TransitionCallbackReturn.SUCCESS
 

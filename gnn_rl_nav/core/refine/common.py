@@ -24,7 +24,7 @@ D_SAFE = 0.2  # [m] default required clearance from a scan point (the paper's d_
 
 def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (),
              non_negative: tuple[str, ...] = (), units: dict[str, str] | None = None,
-             flags: tuple[str, ...] = ()) -> None:
+             flags: tuple[str, ...] = (), choices: dict[str, tuple] | None = None) -> None:
     """
     Check a settings dataclass; raise ``ValueError`` naming the class, field and unit.
 
@@ -33,6 +33,7 @@ def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (
     :param positive: fields that must be > 0; ``non_negative``: fields that must be >= 0.
     :param units: unit of a field for the message, e.g. ``{'max_shift': 'm'}``.
     :param flags: fields that must be bools.
+    :param choices: fields that must be one of the given values, e.g. ``{'kernel': (...)}``.
     """
     cls = type(obj).__name__
     units = units or {}
@@ -40,9 +41,14 @@ def validate(obj: Any, ints: tuple[str, ...] = (), positive: tuple[str, ...] = (
     def unit(name):
         return f' [{units[name]}]' if name in units else ''
 
+    choices = choices or {}
     for f in fields(obj):
         value = getattr(obj, f.name)
-        if f.name in flags:
+        if f.name in choices:
+            if value not in choices[f.name]:
+                raise ValueError(f'{cls}.{f.name} must be one of {choices[f.name]}, got '
+                                 f'{value!r}')
+        elif f.name in flags:
             if not isinstance(value, bool):
                 raise ValueError(f'{cls}.{f.name} must be a bool, got {value!r}')
         elif f.name in ints:

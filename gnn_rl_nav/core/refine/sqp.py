@@ -9,21 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 import math
-from typing import NamedTuple
 
 import daqp
 import numpy as np
 
+from gnn_rl_nav.core.refine import kernels
 from gnn_rl_nav.core.refine.common import RefineSettings, validate
-from gnn_rl_nav.core.refine.geometry import (
-    closest_xy,
-    min_slack,
-    norm_xy,
-    norms,
-    required,
-    segment_distances,
-    slack,
-)
+from gnn_rl_nav.core.refine.geometry import norms, required, segment_distances
 from gnn_rl_nav.core.refine.row import RowRefiner
 from gnn_rl_nav.core.refine.start import candidates, feasible_start, verified
 
@@ -35,10 +27,6 @@ REPAIR_STARTS = 2  # candidates the repair starts from, largest slack first
 # slow step alone is not enough: a start was repaired after a step that removed 6 %)
 REPAIR_SLOW = 0.1
 REPAIR_SLOW_STEPS = 2
-# every k-th point (the scan's are in beam order) probes the candidates' slack in the repair's
-# choice of starts: a speed setting only, the choice is the same for any
-PROBE_STRIDE = 16
-PROBE_CHUNK = 8  # candidates whose exact slack is computed at once
 
 
 @dataclass(frozen=True)
@@ -61,6 +49,9 @@ class SqpSettings:
     :param curvature: re-solve each QP with the Lagrangian's curvature from its multipliers
         (:func:`_lagrangian_hessian`).
     :param hessian_floor: smallest eigenvalue that Hessian keeps.
+    :param kernel: the inner loops (:mod:`~gnn_rl_nav.core.refine.kernels`): ``'auto'`` (C
+        where the extension was built, else numpy), ``'c'`` or ``'numpy'``; the same answers,
+        bit for bit (a speed setting).
     """
 
     max_iter: int = 8
@@ -76,122 +67,15 @@ class SqpSettings:
     elastic: float = 1e4
     curvature: bool = False
     hessian_floor: float = 0.2
+    kernel: str = 'auto'
 
     def __post_init__(self):
         validate(self, ints=('max_iter', 'repair_iter', 'segment_points'),
                  positive=('trust', 'step_tol', 'elastic', 'hessian_floor'), flags=('curvature',),
+                 choices={'kernel': kernels.KERNELS},
                  non_negative=('start_inflation', 'inflation', 'cost_tol'),
                  units={'start_inflation': 'm', 'inflation': 'm', 'trust': 'm',
                         'step_tol': 'm'})
-
-
-class _Eval(NamedTuple):
-    """
-    One path's segments against the row's points.
-
-    What the check of a step and the next linearisation both need, so that an accepted step's
-    evaluation is not computed again. The values are those of ``slack``, bit for bit
-    (:func:`~gnn_rl_nav.core.refine.geometry.closest_xy`).
-
-    ``sl``, ``t``, ``d``: (n, M) slack [m], projection parameter, distance [m]; ``w``: (2, n, M)
-    point minus closest segment point [m]; ``e``: (2, n, 1) segment vectors [m]; ``len2``:
-    (n, 1) squared segment lengths [m^2].
-    """
-
-    sl: np.ndarray
-    t: np.ndarray
-    w: np.ndarray
-    d: np.ndarray
-    e: np.ndarray
-    len2: np.ndarray
-
-
-def _evaluate(x: np.ndarray, pxy: np.ndarray, req: np.ndarray) -> _Eval:
-    """Evaluate path ``x`` (n, 2) against points ``pxy`` (2, M) [m], ``req`` (n, M) [m]."""
-    t, w, e, len2 = closest_xy(x, pxy)
-    d = norm_xy(w)
-    return _Eval(d - req, t, w, d, e, len2)
-
-
-@lru_cache(maxsize=64)
-def _layout(n: int, kk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """
-    Where a row's coefficients go in a flat constraint matrix of ``n * kk`` rows, ``2n + 3`` wide.
-
-    Columns ``0 .. 2n-1`` are the path's coordinates, ``2n`` the repair's elastic variable and
-    the last two take the first segment's coefficients of the fixed robot (then dropped).
-
-    :return: flat positions (2, n, kk) of ``t u`` and of ``(1 - t) u`` (x, then y), and the
-        (n, 1) segment numbers.
-    """
-    width = 2 * n + 3
-    j = np.arange(n)[:, None]
-    row = (j * kk + np.arange(kk)[None]) * width
-    xy = np.arange(2)[:, None, None]
-    out = (row + 2 * j + xy, row + (2 * j - 2) % width + xy, j)
-    for a in out:
-        a.setflags(write=False)
-    return out
-
-
-def _linearised(ev: _Eval, req: np.ndarray, k: int, inflation: float, keep: bool,
-                elastic: bool = False, want_curv: bool = False):
-    """
-    Linearised clearance constraints ``A dx <= b`` of the ``k`` pairs of least slack per segment.
-
-    With ``t`` the projection parameter and ``u`` the unit vector from the closest segment point
-    to the obstacle point, ``d(x + dx) ~ d + (1 - t) u . da + t u . db`` with a sign flip
-    (``dd/da = -(1 - t) u``, ``dd/db = -t u``), so ``d + J dx >= aim`` reads
-    ``(1 - t) u . da + t u . db <= d - aim``.
-
-    :param ev: the iterate's evaluation (:func:`_evaluate`); ``req``: (n, M) [m].
-    :param keep: aim at ``min(r + inflation, max(d, r))`` (``x`` satisfies its own
-        linearisation); else at ``r + inflation`` (the repair phase).
-    :param elastic: add the column ``-1`` of the repair's elastic variable.
-    :param want_curv: also return what :func:`_lagrangian_hessian` needs (else None).
-    :return: ``A`` (R, 2n or 2n + 1), ``b`` (R,), the curvature data or None.
-    """
-    n, m = ev.sl.shape
-    if m > k:
-        idx = ev.sl.argpartition(k - 1, axis=1)[:, :k]  # (n, k)
-        kk = k
-    else:
-        idx = np.broadcast_to(np.arange(m), (n, m))
-        kk = m
-    pos_t, pos_rest, seg = _layout(n, kk)
-    flat = idx + _row_starts(n, m)  # (n, kk) into the flattened (n, M) arrays
-    t, d, r = ev.t.take(flat), ev.d.take(flat), req.take(flat)
-    w = ev.w.reshape(2, n * m).take(flat, axis=1)  # (2, n, kk)
-    if d.min() < 1e-9:
-        # a point on the segment: push it off along the segment's left normal
-        inv_len = 1.0 / np.sqrt(ev.len2)
-        normal = np.stack((-ev.e[1] * inv_len, ev.e[0] * inv_len))
-        u = np.where(d < 1e-9, normal, w * (1.0 / np.maximum(d, 1e-9)))
-    else:
-        u = w * (1.0 / d)  # (2, n, kk)
-    if inflation == 0.0:
-        aim = r  # (= min(r, max(d, r)), bit for bit)
-    else:
-        aim = np.minimum(r + inflation, np.maximum(d, r)) if keep else r + inflation
-    a = np.zeros((n * kk, 2 * n + 3))
-    flat_a = a.reshape(-1)
-    flat_a[pos_t] = t * u
-    flat_a[pos_rest] = (1.0 - t) * u
-    if elastic:
-        a[:, 2 * n] = -1.0
-    curv = None
-    if want_curv:
-        curv = {'seg': np.broadcast_to(seg, (n, kk)).reshape(-1), 't': t.reshape(-1),
-                'ux': u[0].reshape(-1), 'uy': u[1].reshape(-1), 'd': d.reshape(-1)}
-    return a[:, :2 * n + int(elastic)], (d - aim).reshape(-1), curv
-
-
-@lru_cache(maxsize=256)
-def _row_starts(n: int, m: int) -> np.ndarray:
-    """(n, 1) index of each segment's first entry in a flattened (n, m) array."""
-    out = np.arange(n)[:, None] * m
-    out.setflags(write=False)
-    return out
 
 
 @lru_cache(maxsize=64)
@@ -234,43 +118,6 @@ def _lagrangian_hessian(lam: np.ndarray, curv: dict, n: int, floor: float) -> np
     return h
 
 
-def _largest_slack(cand: np.ndarray, pts: np.ndarray, req: np.ndarray,
-                   count: int) -> np.ndarray:
-    """
-    Return the ``count`` candidates of largest min slack, largest first (ties: lower first).
-
-    As ``argsort(-min_slack(slack(cand, pts, req[None])), kind='stable')[:count]``, without
-    checking every candidate against every point: the slack from every
-    :data:`PROBE_STRIDE`-th point bounds a candidate's from above, and candidates are checked
-    exactly in the order of that bound, :data:`PROBE_CHUNK` at a time, while their bound
-    reaches the ``count``-th largest exact slack so far. A candidate left out has a bound,
-    hence a slack, below that, so it cannot be in the answer.
-
-    :param cand: (C, n, 2) [m]; ``pts``: (M, 2) [m]; ``req``: (n, M) [m].
-    """
-    c = cand.shape[0]
-    count = min(count, c)
-    if c == 0 or pts.shape[0] == 0:
-        return np.arange(count)
-    probe = slice(None, None, PROBE_STRIDE)
-    bound = min_slack(slack(cand, pts[probe], req[None, :, probe]))  # (C,) >= exact
-    todo = np.argsort(-bound, kind='stable')
-    bound = bound[todo]
-    exact = np.full(c, -math.inf)
-    done = 0
-    while todo.size:
-        if done >= count:  # only a candidate that can reach the count-th largest
-            keep = bound >= np.partition(exact, c - count)[c - count]
-            todo, bound = todo[keep], bound[keep]
-            if not todo.size:
-                break
-        chunk = todo[:PROBE_CHUNK]
-        exact[chunk] = min_slack(slack(cand[chunk], pts, req[None]))
-        done += chunk.size
-        todo, bound = todo[PROBE_CHUNK:], bound[PROBE_CHUNK:]
-    return np.argsort(-exact, kind='stable')[:count]
-
-
 class SqpRefiner(RowRefiner):
     """
     Feasible SQP for Eq. 11 on one robot: the path it returns keeps the clearance everywhere.
@@ -287,8 +134,9 @@ class SqpRefiner(RowRefiner):
        less than :data:`REPAIR_SLOW` of it (then the next start; after the last, the row fails:
        the robot turns in place).
     2. *Steps*: around the iterate ``x`` the ``segment_points`` points of least slack per
-       segment are linearised (see :func:`_linearised`; ``r_aim = min(r + inflation, max(d(x),
-       r))``, so ``x`` satisfies its own linearisation); DAQP solves ``min ||x' - Q_ref||^2``
+       segment are linearised (``linearise`` of :mod:`~gnn_rl_nav.core.refine.kernels`;
+       ``r_aim = min(r + inflation, max(d(x), r))``, so ``x`` satisfies its own
+       linearisation); DAQP solves ``min ||x' - Q_ref||^2``
        over that polytope, the box ``|x' - Q_ref| <= max_shift`` and a trust region. The step
        is taken if ``x'`` keeps the clearance from *every* point and costs no more, else the
        half and quarter step are tried, else the trust radius halves.
@@ -297,12 +145,13 @@ class SqpRefiner(RowRefiner):
        so the result costs no more than the start and is verified.
 
     Why: Ipopt spends 0.2-0.5 ms per iteration here on MUMPS and CasADi overhead; a dense
-    dual active-set QP of 10 variables and ~40 constraints takes microseconds, and numpy does
-    the rest. On a robot's ~100 points numpy's cost is its calls, not their arithmetic, so the
-    evaluation of an accepted step is reused for the next linearisation (:class:`_Eval`), x
-    and y are stacked (half the calls), and the start search and the repair's choice of starts
-    leave out candidates by bounds that cannot change their answer: the backend returns what it
-    returned before, bit for bit (``test/fixtures/sqp_golden.json``).
+    dual active-set QP of 10 variables and ~40 constraints takes microseconds. The distances,
+    the linearisation and the start searches run in the kernels
+    (:mod:`~gnn_rl_nav.core.refine.kernels`, ``settings.kernel``): C where the extension was
+    built, else numpy (on a robot's ~100 points numpy's cost is its calls, not their
+    arithmetic), with the same answers bit for bit; the searches leave out candidates by bounds
+    that cannot change their answer (``test/fixtures/sqp_golden.json`` holds the backend to its
+    answers).
 
     ``last_stats``: ``'used'`` (``'sqp'``, ``'start'``, ``'warm_start'``, ``'repair'``,
     ``'failed'`` or ``'unchanged'``), ``'iterations'``, ``'qp_failures'``.
@@ -315,6 +164,7 @@ class SqpRefiner(RowRefiner):
         """:param problem: the shared problem settings; ``settings``: the SQP's own."""
         self.problem = problem or RefineSettings()
         self.settings = settings or SqpSettings()
+        self.kernels = kernels.get(self.settings.kernel)  # (raises where 'c' is not built)
         self.last_stats: dict = {}
 
     def _start_row(self, n: int) -> None:
@@ -334,7 +184,8 @@ class SqpRefiner(RowRefiner):
             if s.start_inflation > 0.0 else req
         cand = candidates(ref)
         cand = cand[np.abs(cand - ref).max((-2, -1)) <= p.max_shift]
-        x, found = feasible_start(ref, pts, start_req, p.max_shift, cand, ref_dist)
+        x, found = feasible_start(ref, pts, start_req, p.max_shift, cand, ref_dist,
+                                  self.kernels)
         used = 'start' if found else 'failed'
         cost = float(((x - ref) ** 2).sum()) if found else math.inf
         if x0 is not None and np.abs(x0 - ref).max() <= p.max_shift \
@@ -362,7 +213,7 @@ class SqpRefiner(RowRefiner):
 
         :param elastic: > 0: the constraints become ``a dx <= b + e``, ``e >= 0``, with
             ``elastic * e^2`` added to the cost (always feasible: the least-violation step);
-            ``a`` then already holds the column ``-1`` of ``e`` (``_linearised(elastic=True)``).
+            ``a`` then already holds the column ``-1`` of ``e`` (``linearise(elastic=True)``).
         """
         nv = f.shape[0]
         fixed_h, low = _fixed(nv, b.shape[0], elastic)
@@ -373,8 +224,7 @@ class SqpRefiner(RowRefiner):
             lo, hi = np.concatenate((lo, (0.0,))), np.concatenate((hi, (1e30,)))
         bu = np.concatenate((hi, b))
         bl = np.concatenate((lo, low))
-        # (a is a column slice: a copy, as older DAQP wrappers take only C-contiguous arrays)
-        step, _, flag, info = daqp.solve(h, f, np.ascontiguousarray(a), bu, bl)
+        step, _, flag, info = daqp.solve(h, f, a, bu, bl)  # (a: C-contiguous, as DAQP needs)
         if flag < 1:
             self.last_stats['qp_failures'] += 1
             return None
@@ -392,29 +242,31 @@ class SqpRefiner(RowRefiner):
         # the starts are the candidates of largest slack from the points within REPAIR_NEAR of
         # Q_ref's segments (those that block it; the repair's steps see every point)
         near = (ref_slack <= REPAIR_NEAR).any(0)
-        pxy = np.ascontiguousarray(pts.T)
-        for k in _largest_slack(cand, pts[near], req[:, near], REPAIR_STARTS):
-            x = self._repair_from(cand[k], ref, pxy, req)
+        pp, req = self.kernels.prepared(pts), np.ascontiguousarray(req)
+        # (req[:, near] can come out in Fortran order: the C kernels take C order)
+        starts = self.kernels.largest_slack(cand, pts[near], np.ascontiguousarray(req[:, near]),
+                                            REPAIR_STARTS)
+        for k in starts:
+            x = self._repair_from(cand[k], ref, pp, req)
             if x is not None:
                 return x
         return None
 
-    def _repair_from(self, x: np.ndarray, ref: np.ndarray, pxy: np.ndarray,
+    def _repair_from(self, x: np.ndarray, ref: np.ndarray, pp: np.ndarray,
                      req: np.ndarray) -> np.ndarray | None:
-        p, s = self.problem, self.settings
+        p, s, kern = self.problem, self.settings, self.kernels
         n = ref.shape[0]
-        ev = _evaluate(x, pxy, req)
-        if float(ev.sl.min()) >= -p.feas_tol:  # (a start search with an inflated clearance)
+        ev, low, merit = kern.violation(x, pp, req)  # [m], [m^2]
+        if low >= -p.feas_tol:  # (a start search with an inflated clearance)
             return x
-        merit = float((np.minimum(ev.sl, 0.0) ** 2).sum())  # [m^2]
         zero = np.zeros(2 * n)
         rf = ref.reshape(-1)
         rlo, rhi = rf - p.max_shift, rf + p.max_shift
         slow = 0  # steps in a row that removed less than REPAIR_SLOW of the violation
         for _ in range(s.repair_iter):
             self.last_stats['iterations'] += 1
-            a, b, _ = _linearised(ev, req, s.segment_points, s.inflation, keep=False,
-                                  elastic=True)
+            a, b, _ = kern.linearise(ev, x, pp, req, s.segment_points, s.inflation,
+                                     keep=False, elastic=True)
             xf = x.reshape(-1)
             lo, hi = np.maximum(-p.max_shift, rlo - xf), np.minimum(p.max_shift, rhi - xf)
             step = self._qp(zero, a, b, lo, hi, elastic=s.elastic)
@@ -423,34 +275,33 @@ class SqpRefiner(RowRefiner):
             step = step.reshape(n, 2)
             for frac in (1.0, 0.5, 0.25):
                 c = x + step if frac == 1.0 else x + frac * step
-                ev_c = _evaluate(c, pxy, req)
-                merit_c = float((np.minimum(ev_c.sl, 0.0) ** 2).sum())
+                ev_c, low_c, merit_c = kern.violation(c, pp, req)
                 if merit_c < merit:  # less squared violation over all pairs
                     slow = slow + 1 if merit_c > (1.0 - REPAIR_SLOW) * merit else 0
-                    x, ev, merit = c, ev_c, merit_c
+                    x, ev, low, merit = c, ev_c, low_c, merit_c
                     break
             else:
                 return None
-            if float(ev.sl.min()) >= -p.feas_tol:
+            if low >= -p.feas_tol:
                 return x
             if slow >= REPAIR_SLOW_STEPS:  # stalled: the next start, or the row fails
                 return None
         return None
 
     def _iterate(self, ref, pts, req, x, cost, used):
-        p, s = self.problem, self.settings
+        p, s, kern = self.problem, self.settings, self.kernels
         n = ref.shape[0]
         trust = s.trust
-        pxy = np.ascontiguousarray(pts.T)  # (2, M)
-        ev = _evaluate(x, pxy, req)
+        pp, req = kern.prepared(pts), np.ascontiguousarray(req)  # (C order for the C kernels)
+        ev = kern.evaluate(x, pp, req)
         rf = ref.reshape(-1)
         rlo, rhi = rf - p.max_shift, rf + p.max_shift
         lin = None  # the linearisation at x, kept while a rejected step leaves x where it is
         for _ in range(s.max_iter):
             self.last_stats['iterations'] += 1
             if lin is None:
-                lin = _linearised(ev, req, s.segment_points, s.inflation, keep=True,
-                                  want_curv=s.curvature)
+                lin = kern.linearise(ev, x, pp, req, s.segment_points, s.inflation,
+                                     keep=True, want_curv=s.curvature)
             a, b, curv = lin
             xf = x.reshape(-1)
             lo, hi = np.maximum(-trust, rlo - xf), np.minimum(trust, rhi - xf)
@@ -472,8 +323,8 @@ class SqpRefiner(RowRefiner):
                 c_cost = float(((c - ref) ** 2).sum())
                 if c_cost > cost:
                     continue
-                ev_c = _evaluate(c, pxy, req)
-                if float(ev_c.sl.min()) >= -p.feas_tol:
+                ev_c = kern.evaluate(c, pp, req)
+                if kern.lowest(ev_c) >= -p.feas_tol:
                     gain = cost - c_cost
                     x, ev, cost, moved, lin = c, ev_c, c_cost, True, None
                     used = 'sqp' if used in ('start', 'warm_start') else used

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from gnn_rl_nav.core.refine import kernels
 from gnn_rl_nav.core.refine.geometry import min_slack, norms, segment_distances, slack
 
 # Start candidates: Q_ref turned about the robot, its tail (after q_2) turned about q_2, by
@@ -20,10 +21,6 @@ START_ANGLES = tuple(math.radians(a) for a in (0, 8, -8, 16, -16, 25, -25, 35, -
                                                 70, -70, 90, -90))
 START_SCALES = (1.0, 0.7, 0.45, 0.25, 0.1)
 START_OFFSETS = (0.1, -0.1, 0.2, -0.2, 0.3, -0.3, 0.45, -0.45, 0.6, -0.6)  # [m] sideways
-START_CHUNK = 48  # (start of the search: START_CHUNK // 6 candidates checked at once)
-# (start of the search: candidates checked against the blocking points at once, cheapest
-# first; half of the starts are found among the ~40 cheapest of ~190)
-START_WINDOW = 96
 # fractions of the way from the start to a solver's path that failed the verification
 BACK_OFF = (0.875, 0.75, 0.625, 0.5, 0.375, 0.25, 0.125)
 
@@ -72,26 +69,26 @@ def verified(paths: np.ndarray, points: np.ndarray, req: np.ndarray,
 
 def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
                    max_shift: float, cand: np.ndarray | None = None,
-                   ref_dist: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+                   ref_dist: np.ndarray | None = None,
+                   kern: kernels.NumpyKernels | None = None) -> tuple[np.ndarray, bool]:
     """
     Find the candidate path closest to Q_ref that keeps ``req`` from every point, if any.
 
     Candidates: Q_ref turned, bent, moved sideways and pulled in (:data:`START_ANGLES`,
     :data:`START_OFFSETS`, :data:`START_SCALES`; one is Q_ref itself), less those outside the
-    box ``|q - q_ref| <= max_shift``; checked cheapest first against every point.
-
-    The search is exact but cheap: the live candidates (:data:`START_WINDOW` at a time,
-    cheapest first) are first checked against a small *blocking* set of points (the point each
-    segment of Q_ref violates most, then each point that made a cheaper candidate fail), and
-    only the cheapest survivors against all points. A candidate the blocking set removes
-    violates a real point, so the set changes only the time, never the answer.
+    box ``|q - q_ref| <= max_shift``; checked cheapest first against every point
+    (``first_feasible`` of the kernels, :mod:`~gnn_rl_nav.core.refine.kernels`: the points
+    that block Q_ref, then those that made a cheaper candidate fail, are checked first; that
+    changes only the time, never the answer).
 
     :param q_ref: (n, 2) [m]; ``points``: (M, 2) real points [m]; ``req``: (n, M) [m].
     :param cand: the candidates inside the box, if the caller has them already (C, n, 2) [m].
     :param ref_dist: Q_ref's segment distances from ``points`` (n, M), if the caller has them
         already [m].
+    :param kern: the kernels (default: C where built, else numpy; the same answer).
     :return: ``(path (n, 2), found)``; ``path`` is Q_ref when nothing was found.
     """
+    kern = kern or kernels.get()
     if cand is None:
         cand = candidates(q_ref)
         cand = cand[np.abs(cand - q_ref).max((-2, -1)) <= max_shift]
@@ -108,27 +105,11 @@ def feasible_start(q_ref: np.ndarray, points: np.ndarray, req: np.ndarray,
     if ref_dist is None:
         ref_dist = segment_distances(q_ref, points)
     ref_clear = ref_dist - req  # (n, M): slack(q_ref, points, req)
-    block = ref_clear.argmin(1)  # (a point twice is only checked twice)
+    block = ref_clear.argmin(1)  # the point each segment of Q_ref violates most (if it does)
     block = block[ref_clear[:, block].min(0) < 0.0]
-    for low in range(0, cand.shape[0], START_WINDOW):
-        live = np.arange(low, min(low + START_WINDOW, cand.shape[0]))
-        fresh = block
-        while live.size:
-            if fresh.size:  # the live candidates passed every earlier blocking point
-                ok = slack(cand[live], points[fresh], req[:, fresh]).min((-2, -1)) >= 0.0
-                live = live[ok]
-            first = live[:START_CHUNK // 6]  # the cheapest survivors, against every point
-            if not first.size:
-                break
-            slack_ = slack(cand[first], points, req)  # (F, n, M)
-            ok = slack_.min((-2, -1)) >= 0.0
-            if ok.any():  # every cheaper candidate failed: this one is the closest
-                return cand[first[int(ok.argmax())]], True
-            # what made each of them fail (not yet a blocking point: they passed those)
-            fresh = slack_.min(1).argmin(-1)
-            block = np.concatenate((block, fresh))
-            live = live[first.size:]
-    return q_ref, False
+    # (req[:, near] can come out in Fortran order: the C kernels take C order)
+    first = kern.first_feasible(cand, points, np.ascontiguousarray(req), block)
+    return (cand[first], True) if first >= 0 else (q_ref, False)
 
 
 def back_off(start: np.ndarray, q: np.ndarray, points: np.ndarray, req: np.ndarray,

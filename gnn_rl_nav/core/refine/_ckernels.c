@@ -1,0 +1,564 @@
+/*
+ * The inner loops of the `sqp` refinement in C (gnn_rl_nav.core.refine._ckernels).
+ *
+ * On a robot's row (5 segments, ~100 points) numpy's cost is its calls, not their arithmetic:
+ * these loops do in one call what the numpy kernels (kernels.py, NumpyKernels) do in tens. They
+ * compute the same values bit for bit: every formula is written in numpy's order of operations
+ * (closest_xy, norm_xy, _linearised of geometry.py / kernels.py), the build turns off the
+ * contraction of a * b + c into one fused multiply-add (-ffp-contract=off, setup.py), and the
+ * sum of squared violations is numpy's pairwise summation. test/test_refine_kernels.py holds
+ * the two to that.
+ *
+ * Arrays come in through the buffer protocol (no numpy headers at build time): C-contiguous
+ * float64, except the int64 hint of first_feasible. Paths are (n, 2) robot-frame points whose
+ * segments are origin->q_1, q_1->q_2, ...; points (M, 2); required clearances req (n, M) [m].
+ */
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define EPS_LEN2 1e-12 /* [m^2] as geometry.EPS_LEN2 */
+#define MAX_SEGMENTS 64
+#define RING 8 /* recent violators first_feasible checks first */
+
+typedef struct {
+    double ax, ay, ex, ey, len2;
+} Seg;
+
+typedef struct {
+    Py_buffer view;
+    int held;
+} Buf;
+
+static void release(Buf *b)
+{
+    if (b->held) {
+        PyBuffer_Release(&b->view);
+        b->held = 0;
+    }
+}
+
+/* Take a C-contiguous buffer of `ndim` dimensions of float64 ('d') or int64 ('q'/'l'). */
+static int take(PyObject *obj, Buf *b, int ndim, int writable, int integer, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    const char *fmt;
+    if (PyObject_GetBuffer(obj, &b->view, flags) < 0) {
+        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s float64 array", name,
+                     writable ? " writable" : "");
+        return -1;
+    }
+    b->held = 1;
+    fmt = b->view.format ? b->view.format : "B";
+    if (*fmt == '<' || *fmt == '=' || *fmt == '@')
+        fmt++;
+    if (b->view.ndim != ndim || b->view.itemsize != 8
+        || (integer ? (strcmp(fmt, "q") != 0 && strcmp(fmt, "l") != 0) : strcmp(fmt, "d") != 0)) {
+        PyErr_Format(PyExc_ValueError, "%s must be a %d-d %s array", name, ndim,
+                     integer ? "int64" : "float64");
+        release(b);
+        return -1;
+    }
+    return 0;
+}
+
+/* The segments of one path (n, 2): start a, vector e = q - a, |e|^2 >= EPS_LEN2. */
+static void segments(const double *x, Py_ssize_t n, Seg *s)
+{
+    for (Py_ssize_t j = 0; j < n; j++) {
+        double ax = j ? x[2 * j - 2] : 0.0, ay = j ? x[2 * j - 1] : 0.0;
+        double ex = x[2 * j] - ax, ey = x[2 * j + 1] - ay;
+        double l = ex * ex + ey * ey;
+        s[j].ax = ax;
+        s[j].ay = ay;
+        s[j].ex = ex;
+        s[j].ey = ey;
+        s[j].len2 = l < EPS_LEN2 ? EPS_LEN2 : l;
+    }
+}
+
+/* Distance of point (px, py) from segment s [m]; its projection parameter t and w = p - c. */
+static inline double pair(const Seg *s, double px, double py, double *t_out, double *wx_out,
+                          double *wy_out)
+{
+    double apx = px - s->ax, apy = py - s->ay;
+    double t = (apx * s->ex + apy * s->ey) / s->len2;
+    double wx, wy;
+    t = t < 0.0 ? 0.0 : t;
+    t = t > 1.0 ? 1.0 : t;
+    wx = apx - t * s->ex;
+    wy = apy - t * s->ey;
+    *t_out = t;
+    *wx_out = wx;
+    *wy_out = wy;
+    return sqrt(wx * wx + wy * wy);
+}
+
+static inline double pair_d(const Seg *s, double px, double py)
+{
+    double t, wx, wy;
+    return pair(s, px, py, &t, &wx, &wy);
+}
+
+/* numpy's pairwise summation of a contiguous float64 array (its DOUBLE_pairwise_sum). */
+static double pairwise_sum(const double *a, Py_ssize_t n)
+{
+    if (n < 8) {
+        double res = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++)
+            res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8], res;
+        Py_ssize_t i;
+        for (int j = 0; j < 8; j++)
+            r[j] = a[j];
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (int j = 0; j < 8; j++)
+                r[j] += a[i + j];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; i++)
+            res += a[i];
+        return res;
+    }
+    {
+        Py_ssize_t n2 = n / 2;
+        n2 -= n2 % 8;
+        return pairwise_sum(a, n2) + pairwise_sum(a + n2, n - n2);
+    }
+}
+
+/* Check a path (n, 2), points (M, 2) and req (n, M); n, M out. */
+static int row_shapes(Buf *x, Buf *p, Buf *r, Py_ssize_t *n, Py_ssize_t *m)
+{
+    *n = x->view.shape[0];
+    *m = p->view.shape[0];
+    if (x->view.shape[1] != 2 || p->view.shape[1] != 2) {
+        PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
+        return -1;
+    }
+    if (*n < 1 || *n > MAX_SEGMENTS) {
+        PyErr_Format(PyExc_ValueError, "a path needs 1 to %d points, got %zd", MAX_SEGMENTS, *n);
+        return -1;
+    }
+    if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
+        PyErr_Format(PyExc_ValueError, "req must be (%zd, %zd), got (%zd, %zd)", *n, *m,
+                     r->view.shape[0], r->view.shape[1]);
+        return -1;
+    }
+    return 0;
+}
+
+/* The paths' shape (C, n, 2) against points (M, 2) and req (n, M). */
+static int batch_shapes(Buf *c, Buf *p, Buf *r, Py_ssize_t *count, Py_ssize_t *n,
+                        Py_ssize_t *m)
+{
+    *count = c->view.shape[0];
+    *n = c->view.shape[1];
+    *m = p->view.shape[0];
+    if (c->view.shape[2] != 2 || p->view.shape[1] != 2) {
+        PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
+        return -1;
+    }
+    if (*n < 1 || *n > MAX_SEGMENTS) {
+        PyErr_Format(PyExc_ValueError, "a path needs 1 to %d points, got %zd", MAX_SEGMENTS, *n);
+        return -1;
+    }
+    if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
+        PyErr_Format(PyExc_ValueError, "req must be (%zd, %zd), got (%zd, %zd)", *n, *m,
+                     r->view.shape[0], r->view.shape[1]);
+        return -1;
+    }
+    return 0;
+}
+
+/* Min slack of one path; with `merit`, also the sum of squared violations (pairwise). */
+static int row_violation(const double *x, Py_ssize_t n, const double *p, Py_ssize_t m,
+                         const double *req, double *low, double *merit)
+{
+    Seg s[MAX_SEGMENTS];
+    double lowest = INFINITY;
+    double *sq = NULL;
+    segments(x, n, s);
+    if (merit) {
+        sq = PyMem_Malloc((size_t)(n * m > 0 ? n * m : 1) * sizeof(double));
+        if (!sq) {
+            PyErr_NoMemory();
+            return -1;
+        }
+    }
+    for (Py_ssize_t j = 0; j < n; j++) {
+        const double *rj = req + j * m;
+        for (Py_ssize_t k = 0; k < m; k++) {
+            double sl = pair_d(&s[j], p[2 * k], p[2 * k + 1]) - rj[k];
+            if (sl < lowest)
+                lowest = sl;
+            if (sq) {
+                double v = sl < 0.0 ? sl : 0.0;
+                sq[j * m + k] = v * v;
+            }
+        }
+    }
+    *low = lowest;
+    if (merit) {
+        *merit = pairwise_sum(sq, n * m);
+        PyMem_Free(sq);
+    }
+    return 0;
+}
+
+PyDoc_STRVAR(min_slack_doc,
+             "min_slack(x, points, req) -> float\n\n"
+             "Min over segments and points of distance - req of path x (n, 2) [m]; inf "
+             "without points.");
+
+static PyObject *py_min_slack(PyObject *self, PyObject *args)
+{
+    PyObject *ox, *op, *orq;
+    Buf x = {0}, p = {0}, r = {0};
+    Py_ssize_t n, m;
+    double low;
+    PyObject *out = NULL;
+    if (!PyArg_ParseTuple(args, "OOO", &ox, &op, &orq))
+        return NULL;
+    if (take(ox, &x, 2, 0, 0, "x") < 0 || take(op, &p, 2, 0, 0, "points") < 0
+        || take(orq, &r, 2, 0, 0, "req") < 0 || row_shapes(&x, &p, &r, &n, &m) < 0)
+        goto done;
+    if (row_violation(x.view.buf, n, p.view.buf, m, r.view.buf, &low, NULL) == 0)
+        out = PyFloat_FromDouble(low);
+done:
+    release(&x);
+    release(&p);
+    release(&r);
+    return out;
+}
+
+PyDoc_STRVAR(violation_doc,
+             "violation(x, points, req) -> (min_slack, merit)\n\n"
+             "Min slack [m] and the sum of squared violations sum(min(slack, 0)^2) [m^2] of "
+             "path x (n, 2), summed in numpy's order.");
+
+static PyObject *py_violation(PyObject *self, PyObject *args)
+{
+    PyObject *ox, *op, *orq;
+    Buf x = {0}, p = {0}, r = {0};
+    Py_ssize_t n, m;
+    double low, merit;
+    PyObject *out = NULL;
+    if (!PyArg_ParseTuple(args, "OOO", &ox, &op, &orq))
+        return NULL;
+    if (take(ox, &x, 2, 0, 0, "x") < 0 || take(op, &p, 2, 0, 0, "points") < 0
+        || take(orq, &r, 2, 0, 0, "req") < 0 || row_shapes(&x, &p, &r, &n, &m) < 0)
+        goto done;
+    if (row_violation(x.view.buf, n, p.view.buf, m, r.view.buf, &low, &merit) == 0)
+        out = Py_BuildValue("(dd)", low, merit);
+done:
+    release(&x);
+    release(&p);
+    release(&r);
+    return out;
+}
+
+PyDoc_STRVAR(linearise_doc,
+             "linearise(x, points, req, k, inflation, keep, elastic, a, b) -> None\n\n"
+             "The linearised clearance constraints a dx <= b of path x (n, 2): per segment "
+             "its k pairs of least slack (all of them, in point order, when M <= k; else "
+             "by slack, ties by point), written into a (n kk, 2n + elastic) and b (n kk,).\n"
+             "As kernels.NumpyKernels.linearise: dd/da = -(1 - t) u, dd/db = -t u; aim r "
+             "(inflation 0), min(r + inflation, max(d, r)) (keep) or r + inflation.");
+
+static PyObject *py_linearise(PyObject *self, PyObject *args)
+{
+    PyObject *ox, *op, *orq, *oa, *ob;
+    Py_ssize_t k;
+    double inflation;
+    int keep, elastic;
+    Buf x = {0}, p = {0}, r = {0}, a = {0}, b = {0};
+    Py_ssize_t n, m, kk, width;
+    Seg s[MAX_SEGMENTS];
+    double *bestv = NULL;
+    Py_ssize_t *besti = NULL;
+    PyObject *out = NULL;
+    if (!PyArg_ParseTuple(args, "OOOndppOO", &ox, &op, &orq, &k, &inflation, &keep, &elastic,
+                          &oa, &ob))
+        return NULL;
+    if (take(ox, &x, 2, 0, 0, "x") < 0 || take(op, &p, 2, 0, 0, "points") < 0
+        || take(orq, &r, 2, 0, 0, "req") < 0 || take(oa, &a, 2, 1, 0, "a") < 0
+        || take(ob, &b, 1, 1, 0, "b") < 0 || row_shapes(&x, &p, &r, &n, &m) < 0)
+        goto done;
+    if (k < 1) {
+        PyErr_SetString(PyExc_ValueError, "k must be >= 1");
+        goto done;
+    }
+    kk = m > k ? k : m;
+    width = 2 * n + (elastic ? 1 : 0);
+    if (a.view.shape[0] != n * kk || a.view.shape[1] != width || b.view.shape[0] != n * kk) {
+        PyErr_Format(PyExc_ValueError, "a must be (%zd, %zd) and b (%zd,)", n * kk, width,
+                     n * kk);
+        goto done;
+    }
+    bestv = PyMem_Malloc((size_t)(kk > 0 ? kk : 1) * sizeof(double));
+    besti = PyMem_Malloc((size_t)(kk > 0 ? kk : 1) * sizeof(Py_ssize_t));
+    if (!bestv || !besti) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    {
+        const double *px = p.view.buf, *req = r.view.buf;
+        double *av = a.view.buf, *bv = b.view.buf;
+        segments(x.view.buf, n, s);
+        memset(av, 0, (size_t)(n * kk * width) * sizeof(double));
+        for (Py_ssize_t j = 0; j < n; j++) {
+            const double *rj = req + j * m;
+            Py_ssize_t have = 0;
+            if (m > k) { /* the k least slacks, ascending, ties by point */
+                for (Py_ssize_t q = 0; q < m; q++) {
+                    double sl = pair_d(&s[j], px[2 * q], px[2 * q + 1]) - rj[q];
+                    Py_ssize_t at;
+                    if (have == kk && !(sl < bestv[kk - 1]))
+                        continue;
+                    at = have < kk ? have : kk - 1;
+                    while (at > 0 && sl < bestv[at - 1]) {
+                        bestv[at] = bestv[at - 1];
+                        besti[at] = besti[at - 1];
+                        at--;
+                    }
+                    bestv[at] = sl;
+                    besti[at] = q;
+                    if (have < kk)
+                        have++;
+                }
+            } else {
+                for (Py_ssize_t q = 0; q < m; q++)
+                    besti[q] = q;
+            }
+            for (Py_ssize_t i = 0; i < kk; i++) {
+                Py_ssize_t q = besti[i], row = j * kk + i;
+                double t, wx, wy, ux, uy, aim, rq = rj[q];
+                double d = pair(&s[j], px[2 * q], px[2 * q + 1], &t, &wx, &wy);
+                double *ar = av + row * width;
+                if (d < 1e-9) { /* a point on the segment: its left normal */
+                    double inv_len = 1.0 / sqrt(s[j].len2);
+                    ux = -s[j].ey * inv_len;
+                    uy = s[j].ex * inv_len;
+                } else {
+                    double inv = 1.0 / d;
+                    ux = wx * inv;
+                    uy = wy * inv;
+                }
+                if (inflation == 0.0)
+                    aim = rq;
+                else if (keep) {
+                    double hi = rq + inflation, lo = d > rq ? d : rq;
+                    aim = hi < lo ? hi : lo;
+                } else
+                    aim = rq + inflation;
+                ar[2 * j] = t * ux;
+                ar[2 * j + 1] = t * uy;
+                if (j > 0) {
+                    ar[2 * j - 2] = (1.0 - t) * ux;
+                    ar[2 * j - 1] = (1.0 - t) * uy;
+                }
+                if (elastic)
+                    ar[2 * n] = -1.0;
+                bv[row] = d - aim;
+            }
+        }
+    }
+    out = Py_None;
+    Py_INCREF(out);
+done:
+    PyMem_Free(bestv);
+    PyMem_Free(besti);
+    release(&x);
+    release(&p);
+    release(&r);
+    release(&a);
+    release(&b);
+    return out;
+}
+
+/* Whether point q keeps req from every segment of s (slack >= 0 everywhere). */
+static inline int point_clear(const Seg *s, Py_ssize_t n, const double *px, const double *req,
+                              Py_ssize_t m, Py_ssize_t q)
+{
+    for (Py_ssize_t j = 0; j < n; j++)
+        if (!(pair_d(&s[j], px[2 * q], px[2 * q + 1]) - req[j * m + q] >= 0.0))
+            return 0;
+    return 1;
+}
+
+PyDoc_STRVAR(first_feasible_doc,
+             "first_feasible(cand, points, req, hint) -> int\n\n"
+             "Index of the first path of cand (C, n, 2) whose slack is >= 0 from every point, "
+             "or -1. hint: int64 point indices to check first (those that block Q_ref); a "
+             "point that made a path fail is checked first against the next ones (speed "
+             "only: the answer is the first feasible path).");
+
+static PyObject *py_first_feasible(PyObject *self, PyObject *args)
+{
+    PyObject *oc, *op, *orq, *oh;
+    Buf c = {0}, p = {0}, r = {0}, h = {0};
+    Py_ssize_t count, n, m, ring[RING], held = 0;
+    Seg s[MAX_SEGMENTS];
+    PyObject *out = NULL;
+    if (!PyArg_ParseTuple(args, "OOOO", &oc, &op, &orq, &oh))
+        return NULL;
+    if (take(oc, &c, 3, 0, 0, "cand") < 0 || take(op, &p, 2, 0, 0, "points") < 0
+        || take(orq, &r, 2, 0, 0, "req") < 0 || take(oh, &h, 1, 0, 1, "hint") < 0
+        || batch_shapes(&c, &p, &r, &count, &n, &m) < 0)
+        goto done;
+    {
+        const double *cv = c.view.buf, *px = p.view.buf, *req = r.view.buf;
+        const int64_t *hv = h.view.buf;
+        Py_ssize_t found = -1;
+        for (Py_ssize_t i = 0; i < h.view.shape[0] && held < RING; i++) {
+            if (hv[i] < 0 || hv[i] >= m) {
+                PyErr_SetString(PyExc_ValueError, "hint holds a point index out of range");
+                goto done;
+            }
+            ring[held++] = (Py_ssize_t)hv[i];
+        }
+        for (Py_ssize_t ci = 0; ci < count && found < 0; ci++) {
+            Py_ssize_t bad = -1;
+            segments(cv + ci * n * 2, n, s);
+            for (Py_ssize_t i = 0; i < held; i++)
+                if (!point_clear(s, n, px, req, m, ring[i])) {
+                    bad = i;
+                    break;
+                }
+            if (bad >= 0) { /* move it to the front */
+                Py_ssize_t q = ring[bad];
+                memmove(ring + 1, ring, (size_t)bad * sizeof(Py_ssize_t));
+                ring[0] = q;
+                continue;
+            }
+            for (Py_ssize_t j = 0; j < n && bad < 0; j++) {
+                const double *rj = req + j * m;
+                for (Py_ssize_t q = 0; q < m; q++)
+                    if (!(pair_d(&s[j], px[2 * q], px[2 * q + 1]) - rj[q] >= 0.0)) {
+                        bad = q;
+                        break;
+                    }
+            }
+            if (bad < 0) {
+                found = ci;
+                break;
+            }
+            if (held < RING)
+                held++;
+            memmove(ring + 1, ring, (size_t)(held - 1) * sizeof(Py_ssize_t));
+            ring[0] = bad;
+        }
+        out = PyLong_FromSsize_t(found);
+    }
+done:
+    release(&c);
+    release(&p);
+    release(&r);
+    release(&h);
+    return out;
+}
+
+PyDoc_STRVAR(largest_slack_doc,
+             "largest_slack(cand, points, req, count) -> tuple\n\n"
+             "The count paths of cand (C, n, 2) of largest min slack, largest first, ties "
+             "lower index first (argsort(-min_slack, stable)[:count]); a path is given up as "
+             "soon as its slack so far cannot reach the count-th largest.");
+
+static PyObject *py_largest_slack(PyObject *self, PyObject *args)
+{
+    PyObject *oc, *op, *orq;
+    Py_ssize_t want;
+    Buf c = {0}, p = {0}, r = {0};
+    Py_ssize_t count, n, m, have = 0;
+    Seg s[MAX_SEGMENTS];
+    double *topv = NULL;
+    Py_ssize_t *topi = NULL;
+    PyObject *out = NULL;
+    if (!PyArg_ParseTuple(args, "OOOn", &oc, &op, &orq, &want))
+        return NULL;
+    if (take(oc, &c, 3, 0, 0, "cand") < 0 || take(op, &p, 2, 0, 0, "points") < 0
+        || take(orq, &r, 2, 0, 0, "req") < 0 || batch_shapes(&c, &p, &r, &count, &n, &m) < 0)
+        goto done;
+    if (want < 0) {
+        PyErr_SetString(PyExc_ValueError, "count must be >= 0");
+        goto done;
+    }
+    want = want < count ? want : count;
+    topv = PyMem_Malloc((size_t)(want + 1) * sizeof(double));
+    topi = PyMem_Malloc((size_t)(want + 1) * sizeof(Py_ssize_t));
+    if (!topv || !topi) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    {
+        const double *cv = c.view.buf, *px = p.view.buf, *req = r.view.buf;
+        for (Py_ssize_t ci = 0; ci < count && want > 0; ci++) {
+            double low = INFINITY;
+            int full = have == want, out_of_reach = 0;
+            double bar = full ? topv[want - 1] : -INFINITY;
+            Py_ssize_t at;
+            segments(cv + ci * n * 2, n, s);
+            for (Py_ssize_t j = 0; j < n && !out_of_reach; j++) {
+                const double *rj = req + j * m;
+                for (Py_ssize_t q = 0; q < m; q++) {
+                    double sl = pair_d(&s[j], px[2 * q], px[2 * q + 1]) - rj[q];
+                    if (sl < low) {
+                        low = sl;
+                        if (full && !(low > bar)) {
+                            out_of_reach = 1;
+                            break;
+                        }
+                    }
+                }
+            }
+            if (out_of_reach || (full && !(low > bar)))
+                continue;
+            at = full ? want - 1 : have; /* after every larger or equal one */
+            while (at > 0 && low > topv[at - 1]) {
+                topv[at] = topv[at - 1];
+                topi[at] = topi[at - 1];
+                at--;
+            }
+            topv[at] = low;
+            topi[at] = ci;
+            if (!full)
+                have++;
+        }
+        out = PyTuple_New(have);
+        for (Py_ssize_t i = 0; out && i < have; i++)
+            PyTuple_SET_ITEM(out, i, PyLong_FromSsize_t(topi[i]));
+    }
+done:
+    PyMem_Free(topv);
+    PyMem_Free(topi);
+    release(&c);
+    release(&p);
+    release(&r);
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"min_slack", py_min_slack, METH_VARARGS, min_slack_doc},
+    {"violation", py_violation, METH_VARARGS, violation_doc},
+    {"linearise", py_linearise, METH_VARARGS, linearise_doc},
+    {"first_feasible", py_first_feasible, METH_VARARGS, first_feasible_doc},
+    {"largest_slack", py_largest_slack, METH_VARARGS, largest_slack_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_ckernels",
+    "The sqp refinement's inner loops in C (see kernels.py): numpy's values, bit for bit.", -1,
+    methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__ckernels(void)
+{
+    return PyModule_Create(&module);
+}

@@ -1,0 +1,218 @@
+"""
+The refinement's kernels (core/refine/kernels.py): the C loops give numpy's values bit for bit.
+
+The numpy kernels are the definition (checked against ``geometry.slack`` and full sorts); the C
+extension ``_ckernels`` is held to them function by function on random rows (zero-length
+segments, points on a segment, ties, fewer points than ``k``) and on whole refinements, so a
+robot whose install could not build it drives exactly as one with it.
+"""
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gnn_rl_nav.apps.bench_refine import make_cases
+from gnn_rl_nav.core.refine import D_SAFE, kernels, make_refiner, SqpSettings
+from gnn_rl_nav.core.refine.geometry import (
+    min_slack,
+    required,
+    segment_distances,
+    slack,
+)
+from gnn_rl_nav.core.refine.start import candidates, feasible_start
+
+needs_c = pytest.mark.skipif(kernels.C is None,
+                             reason=f'C kernels not built: {kernels.C_MISSING}')
+BOTH = [pytest.param('numpy', id='numpy'), pytest.param('c', id='c', marks=needs_c)]
+
+
+def _row(rng, n: int = 5, m: int = 60, degenerate: bool = True):
+    """
+    Draw a path (n, 2), points (m, 2) and req (n, m) [m].
+
+    With ``degenerate``: a zero-length segment, a point on a segment and a point twice.
+    """
+    x = np.cumsum(rng.uniform(0.05, 0.25, (n, 2)) * rng.choice([-1.0, 1.0], (n, 2)), 0)
+    pts = rng.uniform(-1.0, 1.5, (m, 2))
+    if degenerate and n > 2 and m > 3:
+        x[2] = x[1]  # a zero-length segment
+        pts[0] = 0.5 * (x[0] + x[1])  # a point on the second segment
+        pts[1] = x[3]  # a point on a path point
+        pts[3] = pts[2]  # the same point twice (exact ties)
+    req = required(pts, rng.uniform(0.0, 0.1, m) * (rng.uniform(size=m) < 0.3), D_SAFE, n)
+    return np.ascontiguousarray(x), np.ascontiguousarray(pts), req
+
+
+def test_c_kernels__are_built_by_the_install_where_a_compiler_is():
+    """``setup.py`` builds the extension (optional, so only where it can: a C compiler)."""
+    if shutil.which('cc') is None and shutil.which('gcc') is None:
+        pytest.skip('no C compiler here: the install leaves the extension out by design')
+    assert kernels.C is not None, kernels.C_MISSING
+    assert kernels.get().name == 'c'
+
+
+def test_numpy_evaluate__matches_the_geometry_slack_bit_for_bit():
+    """The numpy kernels' evaluation (slack and what a linearisation reuses) is ``slack``'s."""
+    x, pts, req = _row(np.random.default_rng(4))
+    ev = kernels.NUMPY.evaluate(x, kernels.NUMPY.prepared(pts), req)
+    assert np.array_equal(ev.sl, slack(x, pts, req))
+    assert np.array_equal(ev.d, segment_distances(x, pts))
+    low, merit = kernels.NUMPY.violation(x, kernels.NUMPY.prepared(pts), req)[1:]
+    assert low == float(slack(x, pts, req).min())
+    assert merit == float((np.minimum(slack(x, pts, req), 0.0) ** 2).sum())
+
+
+@needs_c
+@pytest.mark.parametrize('n, m', [(5, 60), (5, 3), (1, 40), (3, 1), (8, 700), (5, 0)])
+def test_c_min_slack_and_violation__equal_numpys_bit_for_bit(n, m):
+    rng = np.random.default_rng(100 + n * m)
+    for _ in range(20):
+        x, pts, req = _row(rng, n, m)
+        ev, low, merit = kernels.NUMPY.violation(x, kernels.NUMPY.prepared(pts), req) \
+            if m else (None, np.inf, 0.0)
+        c_ev, c_low, c_merit = kernels.C.violation(x, pts, req)
+        assert c_low == low and c_merit == merit
+        assert kernels.C.lowest(kernels.C.evaluate(x, pts, req)) == low
+
+
+@needs_c
+@pytest.mark.parametrize('k', [1, 3, 8, 200])
+@pytest.mark.parametrize('inflation, keep, elastic', [(0.0, True, False), (0.02, True, False),
+                                                       (0.02, False, True), (0.0, False, True)])
+def test_c_linearise__writes_numpys_constraints_bit_for_bit(k, inflation, keep, elastic):
+    """Same rows in the same order (by slack, ties by point; every point when M <= k)."""
+    rng = np.random.default_rng(7 + k)
+    for m in (60, 5):
+        for _ in range(10):
+            x, pts, req = _row(rng, 5, m)
+            pxy = kernels.NUMPY.prepared(pts)
+            a, b, _ = kernels.NUMPY.linearise(kernels.NUMPY.evaluate(x, pxy, req), x, pxy, req,
+                                              k, inflation, keep, elastic)
+            c_a, c_b, _ = kernels.C.linearise(None, x, pts, req, k, inflation, keep, elastic)
+            assert c_a.shape == a.shape and c_b.shape == b.shape
+            assert np.array_equal(c_a, a) and np.array_equal(c_b, b)
+            assert c_a.flags.c_contiguous and a.flags.c_contiguous
+
+
+@pytest.mark.parametrize('kern', BOTH)
+@pytest.mark.parametrize('count', [1, 2, 5])
+def test_largest_slack__chooses_as_the_full_sort_does(kern, count):
+    """The bounded choice of the repair's starts equals the sort over every pair, ties included."""
+    k = kernels.get(kern)
+    path, pts, mask, margin = make_cases(12, 4, seed=6)
+    for i in range(12):
+        real = mask[i].numpy()
+        q, p = path[i].numpy(), np.ascontiguousarray(pts[i].numpy()[real])
+        req = required(p, margin[i].numpy()[real], D_SAFE, 5)
+        cand = candidates(q)
+        cand = np.concatenate((cand, cand[::7]))  # exact ties
+        full = np.argsort(-min_slack(slack(cand, p, req[None])), kind='stable')[:count]
+        np.testing.assert_array_equal(np.asarray(k.largest_slack(cand, p, req, count)), full)
+    empty = np.zeros((0, 2))
+    np.testing.assert_array_equal(np.asarray(k.largest_slack(cand, empty, req[:, :0], 3)),
+                                  np.arange(3))
+
+
+def test_feasible_start__does_not_depend_on_its_speed_settings_or_kernels(monkeypatch):
+    """
+    The window and chunk of the numpy search, and the kernels, change its time, never its start.
+
+    Nor do the caller's Q_ref distances (``ref_dist``, which spare it computing them again).
+    The start is the cheapest candidate that keeps the clearance (checked here by brute force).
+    """
+    path, pts, mask, margin = make_cases(16, 3, seed=8)
+    inflated = D_SAFE + SqpSettings().start_inflation  # [m]
+    rows = []
+    for i in range(16):
+        real = mask[i].numpy()
+        p = pts[i].numpy()[real]
+        rows.append((path[i].numpy(), p, required(p, margin[i].numpy()[real], inflated, 5)))
+    found = [feasible_start(q, p, req, 1.0, kern=kernels.NUMPY) for q, p, req in rows]
+    assert 0 < sum(ok for _, ok in found) < len(found)
+    for (q, p, req), (start, ok) in zip(rows, found, strict=True):
+        cand = candidates(q)
+        cand = cand[np.abs(cand - q).max((-2, -1)) <= 1.0]
+        cand = cand[np.argsort(((cand - q) ** 2).sum((-2, -1)), kind='stable')]
+        good = np.flatnonzero(min_slack(slack(cand, p, req[None])) >= 0.0)
+        assert ok == bool(good.size)
+        assert np.array_equal(start, cand[good[0]] if good.size else q)
+        start2, ok2 = feasible_start(q, p, req, 1.0, None, segment_distances(q, p),
+                                     kern=kernels.NUMPY)
+        assert ok2 == ok and np.array_equal(start2, start)
+        if kernels.C is not None:
+            start3, ok3 = feasible_start(q, p, req, 1.0, kern=kernels.C)
+            assert ok3 == ok and np.array_equal(start3, start)
+    for window, chunk in ((1000, 8), (5, 1), (17, 30)):
+        monkeypatch.setattr(kernels, 'START_WINDOW', window)
+        monkeypatch.setattr(kernels, 'START_FULL', chunk)
+        for (q, p, req), (start, ok) in zip(rows, found, strict=True):
+            start2, ok2 = feasible_start(q, p, req, 1.0, kern=kernels.NUMPY)
+            assert ok2 == ok and np.array_equal(start2, start)
+
+
+@needs_c
+@pytest.mark.parametrize('neighbours', [0, 6])
+def test_sqp_refinement__is_the_same_with_c_and_numpy_kernels(neighbours):
+    """Whole refinements (start, repair, SQP steps): the same paths bit for bit, the same steps."""
+    path, pts, mask, margin = make_cases(60, neighbours, seed=9)
+    c, npy = (make_refiner('sqp', settings=SqpSettings(kernel=k)) for k in ('c', 'numpy'))
+    used = set()
+    for i in range(60):
+        real = mask[i].numpy()
+        row = (path[i].numpy(), pts[i].numpy()[real], margin[i].numpy()[real])
+        a, b = c.refine(*row), npy.refine(*row)
+        assert np.array_equal(a.path, b.path) and a.status == b.status
+        assert c.last_stats == npy.last_stats
+        used.add(c.last_stats['used'])
+    assert {'sqp', 'repair'} <= used
+
+
+def test_kernels__refuse_an_unknown_name_and_c_where_it_is_not_built(monkeypatch):
+    with pytest.raises(ValueError, match='kernel must be one of'):
+        SqpSettings(kernel='fortran')
+    with pytest.raises(ValueError, match='unknown refinement kernels'):
+        kernels.get('fortran')
+    monkeypatch.setattr(kernels, 'C', None)
+    monkeypatch.setattr(kernels, 'C_MISSING', 'No module named _ckernels')
+    assert kernels.get().name == 'numpy'
+    with pytest.raises(ValueError, match='not built: No module named _ckernels'):
+        make_refiner('sqp', settings=SqpSettings(kernel='c'))
+
+
+@needs_c
+def test_c_kernels__refuse_arrays_of_the_wrong_shape_type_or_layout():
+    x, pts, req = _row(np.random.default_rng(3))
+    with pytest.raises(ValueError, match='req must be'):
+        kernels.C.evaluate(x, pts, req[:, :-1].copy())
+    with pytest.raises(ValueError, match='float64'):
+        kernels.C.evaluate(x.astype(np.float32), pts, req)
+    with pytest.raises(ValueError, match='C-contiguous'):
+        kernels.C.evaluate(x, pts, np.asfortranarray(req))
+    with pytest.raises(ValueError, match='end in 2'):
+        kernels.C.evaluate(np.zeros((5, 3)), pts, req)
+    with pytest.raises(ValueError, match='out of range'):
+        kernels.C.first_feasible(x[None], pts, req, np.array([len(pts)]))
+
+
+def test_refinement__runs_on_the_numpy_kernels_where_the_extension_is_missing():
+    """A robot whose install could not compile the extension still refines (numpy kernels)."""
+    code = r"""
+import sys
+sys.modules['gnn_rl_nav.core.refine._ckernels'] = None  # as if never built
+import numpy as np
+from gnn_rl_nav.core.refine import kernels, make_refiner, REFINE_SOLVED
+assert kernels.C is None and kernels.get().name == 'numpy', kernels.C_MISSING
+r = make_refiner('sqp')
+path = np.stack((0.25 * np.arange(1, 6), np.zeros(5)), -1)
+res = r.refine(path, np.array([[0.7, 0.05], [0.72, -0.02]]), None, 0.2)
+assert res.status == REFINE_SOLVED and res.feasible, res
+print('ok', r.kernels.name)
+"""
+    done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    assert done.stdout.strip() == 'ok numpy'
+
