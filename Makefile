@@ -10,7 +10,7 @@ DEMO_ARGS ?=
 
 .PHONY: install test test-fast demo lint bench clean
 
-$(STAMP): setup.py package.xml requirements-ros.txt
+$(STAMP): setup.py package.xml requirements-ros.txt gnn_rl_nav/core/refine/_ckernels.c
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PIP) install -q --upgrade pip
 	$(PIP) install -q 'torch==2.13.0'

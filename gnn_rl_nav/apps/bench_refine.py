@@ -10,8 +10,11 @@ from it, so the reference grazes (or, about a third of the time, crosses) an obs
 cases whose reference violates the required clearance are kept: refinement is active in all of
 them.
 
-Rows (``run``): ``refine-sqp``, ``refine-ipopt`` and ``refine-dual``, one robot per call (each
-backend built once and kept, as the navigator keeps its own); ``refine-dual-batch1000``: the dual
+Rows (``run``): ``refine-sqp``, ``refine-sqp-numpy``, ``refine-ipopt`` and ``refine-dual``, one
+robot per call (each backend built once and kept, as the navigator keeps its own;
+``refine-sqp`` runs the C kernels where they were built, the row says which in ``kernels``,
+``refine-sqp-numpy`` the same backend on its numpy kernels: the same answers, bit for bit, so
+the two rows differ only in time); ``refine-dual-batch1000``: the dual
 backend on 1,000 such robots in one call (ms per call). A single-robot row's ``p50_ms`` /
 ``p99_ms`` time the numpy entry the navigator node calls (``refiner.refine``, one call per case);
 ``batch_entry_p50_ms`` / ``batch_entry_p99_ms`` the torch entry the simulator calls with a
@@ -185,7 +188,7 @@ def run(samples: int = 500, seed: int = 0, neighbours: tuple[int, ...] = (0,),
         torch.set_num_threads(before)
 
 
-SINGLE_BACKENDS = ('sqp', 'ipopt', 'dual')
+SINGLE_BACKENDS = ('sqp', 'sqp-numpy', 'ipopt', 'dual')
 REFERENCE_MAX_ITER = 200  # Ipopt iterations of the cost reference
 
 
@@ -205,7 +208,12 @@ def single_rows(path, points, mask, margin, backends=SINGLE_BACKENDS, neighbours
     rows = []
     samples = path.shape[0]
     for backend in backends:
-        refiner = make_refiner(backend)
+        if backend == 'sqp-numpy':  # the sqp backend on its numpy kernels
+            from gnn_rl_nav.core.refine import SqpSettings
+
+            refiner = make_refiner('sqp', settings=SqpSettings(kernel='numpy'))
+        else:
+            refiner = make_refiner(backend)
         refiner.refine_batch(path[:1], points[:1], mask[:1], margin[:1])  # build, warm
         times, batch_times, solved, used, cost = [], [], 0, {}, np.full(samples, np.nan)
         for i in range(samples):
@@ -226,6 +234,7 @@ def single_rows(path, points, mask, margin, backends=SINGLE_BACKENDS, neighbours
                 cost[i] = float(((res.path[0] - path[i]) ** 2).sum())
         batch_ms = np.asarray(batch_times) * 1e3
         extra = {'solved_share': solved / samples, 'used': used,
+                 'kernels': getattr(getattr(refiner, 'kernels', None), 'name', None),
                  'torch_threads': torch.get_num_threads(),
                  'batch_entry_p50_ms': float(np.percentile(batch_ms, 50)),
                  'batch_entry_p99_ms': float(np.percentile(batch_ms, 99))}
