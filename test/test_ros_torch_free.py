@@ -17,6 +17,8 @@ from ros_helpers import (
     World,
 )
 
+from gnn_rl_nav.core.refine import kernels
+
 pytestmark = pytest.mark.slow
 
 START_TIMEOUT = 90.0  # [s]
@@ -58,3 +60,7 @@ def test_navigator__starts_and_drives_toward_a_goal_with_torch_unimportable(
     assert math.dist(robot.pose[:2], goal) <= 0.25
     assert not robot.trace.collided
     assert 'Traceback' not in proc.output() and BLOCKED not in proc.output()
+    # the log names the refinement it runs (the sqp backend on its C kernels where built)
+    kern = 'C' if kernels.C is not None else 'numpy'
+    expected = f'sqp ({kern} kernels)' if solver == 'sqp' else solver
+    assert f'; refinement {expected}' in proc.output(), proc.output()

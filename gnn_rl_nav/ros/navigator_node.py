@@ -361,9 +361,10 @@ class NavigatorNode(LifecycleNode):
             self._scans = ScanStack(pipe.spec)
             self._memory = ScanMemory(pipe.spec, pipe.settings.memory)
         self._gate.hold('lifecycle', 'inactive: activate to drive')
+        solver = pipe.navigator.settings.refine_solver
         self.get_logger().info(f'policy {pipe.policy_file} ({pipe.navigator.backend}); '
-                               f'refinement {refinement_summary(pipe.navigator.refiner())}')
-        if C_KERNELS_MISSING and pipe.navigator.refiner().name == 'sqp':
+                               f'refinement {refinement_summary(solver)}')
+        if C_KERNELS_MISSING and solver == 'sqp':
             self.get_logger().warning(
                 'the refinement runs its numpy kernels (the same paths, about twice the CPU): '
                 f'the C kernels were not built ({C_KERNELS_MISSING}); reinstall the package '

@@ -335,9 +335,8 @@ def get(name: str = 'auto') -> NumpyKernels:
     return C
 
 
-def refinement_summary(refiner) -> str:
-    """Name a refiner for a log line: ``'sqp (C kernels)'``, ``'sqp (numpy kernels)'``, ..."""
-    kern = getattr(refiner, 'kernels', None)
-    if kern is None:
-        return refiner.name
-    return f'{refiner.name} ({"C" if kern.name == "c" else kern.name} kernels)'
+def refinement_summary(backend: str) -> str:
+    """Name a refinement backend for a log line: ``'sqp (C kernels)'``, ``'ipopt'``, ..."""
+    if backend != 'sqp':
+        return backend
+    return f'sqp ({"C" if get().name == "c" else "numpy"} kernels)'
