@@ -7,6 +7,7 @@ segments, points on a segment, ties, fewer points than ``k``) and on whole refin
 robot whose install could not build it drives exactly as one with it.
 """
 
+import os
 import shutil
 import subprocess
 import sys
@@ -216,3 +217,34 @@ print('ok', r.kernels.name)
     assert done.returncode == 0, done.stdout + done.stderr[-3000:]
     assert done.stdout.strip() == 'ok numpy'
 
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('compiler', ['cc', 'false'])
+def test_package_build__compiles_the_c_kernels_or_goes_on_without_them(tmp_path, compiler):
+    """
+    A wheel of the package holds the extension; with a compiler that fails it still builds.
+
+    (``CC=false``: what a robot without gcc gets; the node then runs the numpy kernels.)
+    """
+    if compiler == 'cc' and shutil.which('cc') is None:
+        pytest.skip('no C compiler here')
+    from pathlib import Path
+    import zipfile
+
+    repo = Path(__file__).resolve().parents[1]
+    src = tmp_path / 'src'
+    shutil.copytree(repo, src, ignore=shutil.ignore_patterns(
+        '.git', '.venv', 'build', 'install', 'log', 'out', 'runs', 'checkpoints', 'docs', 'bags',
+        '*.egg-info', '__pycache__', '.pytest_cache', '.ruff_cache', '*.so', 'test'))
+    env = {**os.environ, 'CC': shutil.which(compiler) or compiler}
+    done = subprocess.run([sys.executable, '-m', 'pip', 'wheel', '-q', '--no-deps',
+                           '--no-build-isolation', '-w', str(tmp_path / 'wheels'), str(src)],
+                          capture_output=True, text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stdout + done.stderr[-3000:]
+    (wheel,) = (tmp_path / 'wheels').glob('gnn_rl_nav-*.whl')
+    names = zipfile.ZipFile(wheel).namelist()
+    built = [n for n in names if n.startswith('gnn_rl_nav/core/refine/_ckernels')
+             and n.endswith('.so')]
+    assert 'gnn_rl_nav/core/refine/kernels.py' in names
+    assert bool(built) == (compiler == 'cc'), (built, done.stderr[-2000:])
