@@ -67,7 +67,8 @@ def test_numpy_evaluate__matches_the_geometry_slack_bit_for_bit():
 
 
 @needs_c
-@pytest.mark.parametrize('n, m', [(5, 60), (5, 3), (1, 40), (3, 1), (8, 700), (5, 0)])
+@pytest.mark.parametrize('n, m', [(5, 60), (5, 3), (1, 40), (3, 1), (8, 700), (5, 0),
+                                  (20, 50)])
 def test_c_min_slack_and_violation__equal_numpys_bit_for_bit(n, m):
     rng = np.random.default_rng(100 + n * m)
     for _ in range(20):
@@ -86,9 +87,9 @@ def test_c_min_slack_and_violation__equal_numpys_bit_for_bit(n, m):
 def test_c_linearise__writes_numpys_constraints_bit_for_bit(k, inflation, keep, elastic):
     """Same rows in the same order (by slack, ties by point; every point when M <= k)."""
     rng = np.random.default_rng(7 + k)
-    for m in (60, 5):
+    for n, m in ((5, 60), (5, 5), (20, 40)):  # (20: more segments than the C stack holds)
         for _ in range(10):
-            x, pts, req = _row(rng, 5, m)
+            x, pts, req = _row(rng, n, m)
             pxy = kernels.NUMPY.prepared(pts)
             a, b, _ = kernels.NUMPY.linearise(kernels.NUMPY.evaluate(x, pxy, req), x, pxy, req,
                                               k, inflation, keep, elastic)
@@ -116,6 +117,25 @@ def test_largest_slack__chooses_as_the_full_sort_does(kern, count):
     np.testing.assert_array_equal(np.asarray(k.largest_slack(cand, empty, req[:, :0], 3)),
                                   np.arange(3))
 
+
+
+@needs_c
+@pytest.mark.parametrize('n', [5, 20])
+def test_c_start_searches__choose_as_numpys_on_random_paths(n):
+    """first_feasible and largest_slack on random candidate sets (20: the heap's segments)."""
+    rng = np.random.default_rng(50 + n)
+    found = []
+    for _ in range(40):
+        x, pts, req = _row(rng, n, 12, degenerate=False)
+        req = req * rng.uniform(0.0, 0.5)  # some candidates clear, some not
+        cand = x[None] + rng.normal(0.0, 0.3, (30, n, 2))
+        block = np.flatnonzero(rng.uniform(size=12) < 0.3)
+        first = kernels.NUMPY.first_feasible(cand, pts, req, block)
+        assert kernels.C.first_feasible(cand, pts, req, block) == first
+        found.append(first)
+        np.testing.assert_array_equal(np.asarray(kernels.C.largest_slack(cand, pts, req, 3)),
+                                      kernels.NUMPY.largest_slack(cand, pts, req, 3))
+    assert max(found) > 0 and len(set(found)) > 3, found  # the first, later ones (and none)
 
 def test_feasible_start__does_not_depend_on_its_speed_settings_or_kernels(monkeypatch):
     """

@@ -21,7 +21,7 @@
 #include <string.h>
 
 #define EPS_LEN2 1e-12 /* [m^2] as geometry.EPS_LEN2 */
-#define MAX_SEGMENTS 64
+#define STACK_SEGMENTS 16 /* paths up to this long keep their segments on the stack */
 #define RING 8 /* recent violators first_feasible checks first */
 
 typedef struct {
@@ -78,6 +78,21 @@ static void segments(const double *x, Py_ssize_t n, Seg *s)
         s[j].ey = ey;
         s[j].len2 = l < EPS_LEN2 ? EPS_LEN2 : l;
     }
+}
+
+/* Room for n segments: `stack` where it fits, else the heap (NULL and MemoryError if none). */
+static Seg *seg_alloc(Py_ssize_t n, Seg *stack)
+{
+    Seg *s = n <= STACK_SEGMENTS ? stack : PyMem_Malloc((size_t)n * sizeof(Seg));
+    if (!s)
+        PyErr_NoMemory();
+    return s;
+}
+
+static void seg_free(Seg *s, Seg *stack)
+{
+    if (s && s != stack)
+        PyMem_Free(s);
 }
 
 /* Distance of point (px, py) from segment s [m]; its projection parameter t and w = p - c. */
@@ -141,8 +156,8 @@ static int row_shapes(Buf *x, Buf *p, Buf *r, Py_ssize_t *n, Py_ssize_t *m)
         PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
         return -1;
     }
-    if (*n < 1 || *n > MAX_SEGMENTS) {
-        PyErr_Format(PyExc_ValueError, "a path needs 1 to %d points, got %zd", MAX_SEGMENTS, *n);
+    if (*n < 1) {
+        PyErr_SetString(PyExc_ValueError, "a path needs at least 1 point");
         return -1;
     }
     if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
@@ -164,8 +179,8 @@ static int batch_shapes(Buf *c, Buf *p, Buf *r, Py_ssize_t *count, Py_ssize_t *n
         PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
         return -1;
     }
-    if (*n < 1 || *n > MAX_SEGMENTS) {
-        PyErr_Format(PyExc_ValueError, "a path needs 1 to %d points, got %zd", MAX_SEGMENTS, *n);
+    if (*n < 1) {
+        PyErr_SetString(PyExc_ValueError, "a path needs at least 1 point");
         return -1;
     }
     if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
@@ -180,13 +195,16 @@ static int batch_shapes(Buf *c, Buf *p, Buf *r, Py_ssize_t *count, Py_ssize_t *n
 static int row_violation(const double *x, Py_ssize_t n, const double *p, Py_ssize_t m,
                          const double *req, double *low, double *merit)
 {
-    Seg s[MAX_SEGMENTS];
+    Seg stack[STACK_SEGMENTS], *s = seg_alloc(n, stack);
     double lowest = INFINITY;
     double *sq = NULL;
+    if (!s)
+        return -1;
     segments(x, n, s);
     if (merit) {
         sq = PyMem_Malloc((size_t)(n * m > 0 ? n * m : 1) * sizeof(double));
         if (!sq) {
+            seg_free(s, stack);
             PyErr_NoMemory();
             return -1;
         }
@@ -208,6 +226,7 @@ static int row_violation(const double *x, Py_ssize_t n, const double *p, Py_ssiz
         *merit = pairwise_sum(sq, n * m);
         PyMem_Free(sq);
     }
+    seg_free(s, stack);
     return 0;
 }
 
@@ -279,7 +298,7 @@ static PyObject *py_linearise(PyObject *self, PyObject *args)
     int keep, elastic;
     Buf x = {0}, p = {0}, r = {0}, a = {0}, b = {0};
     Py_ssize_t n, m, kk, width;
-    Seg s[MAX_SEGMENTS];
+    Seg stack[STACK_SEGMENTS], *s = NULL;
     double *bestv = NULL;
     Py_ssize_t *besti = NULL;
     PyObject *out = NULL;
@@ -307,6 +326,8 @@ static PyObject *py_linearise(PyObject *self, PyObject *args)
         PyErr_NoMemory();
         goto done;
     }
+    if (!(s = seg_alloc(n, stack)))
+        goto done;
     {
         const double *px = p.view.buf, *req = r.view.buf;
         double *av = a.view.buf, *bv = b.view.buf;
@@ -372,6 +393,7 @@ static PyObject *py_linearise(PyObject *self, PyObject *args)
     out = Py_None;
     Py_INCREF(out);
 done:
+    seg_free(s, stack);
     PyMem_Free(bestv);
     PyMem_Free(besti);
     release(&x);
@@ -404,13 +426,13 @@ static PyObject *py_first_feasible(PyObject *self, PyObject *args)
     PyObject *oc, *op, *orq, *oh;
     Buf c = {0}, p = {0}, r = {0}, h = {0};
     Py_ssize_t count, n, m, ring[RING], held = 0;
-    Seg s[MAX_SEGMENTS];
+    Seg stack[STACK_SEGMENTS], *s = NULL;
     PyObject *out = NULL;
     if (!PyArg_ParseTuple(args, "OOOO", &oc, &op, &orq, &oh))
         return NULL;
     if (take(oc, &c, 3, 0, 0, "cand") < 0 || take(op, &p, 2, 0, 0, "points") < 0
         || take(orq, &r, 2, 0, 0, "req") < 0 || take(oh, &h, 1, 0, 1, "hint") < 0
-        || batch_shapes(&c, &p, &r, &count, &n, &m) < 0)
+        || batch_shapes(&c, &p, &r, &count, &n, &m) < 0 || !(s = seg_alloc(n, stack)))
         goto done;
     {
         const double *cv = c.view.buf, *px = p.view.buf, *req = r.view.buf;
@@ -457,6 +479,7 @@ static PyObject *py_first_feasible(PyObject *self, PyObject *args)
         out = PyLong_FromSsize_t(found);
     }
 done:
+    seg_free(s, stack);
     release(&c);
     release(&p);
     release(&r);
@@ -476,7 +499,7 @@ static PyObject *py_largest_slack(PyObject *self, PyObject *args)
     Py_ssize_t want;
     Buf c = {0}, p = {0}, r = {0};
     Py_ssize_t count, n, m, have = 0;
-    Seg s[MAX_SEGMENTS];
+    Seg stack[STACK_SEGMENTS], *s = NULL;
     double *topv = NULL;
     Py_ssize_t *topi = NULL;
     PyObject *out = NULL;
@@ -496,6 +519,8 @@ static PyObject *py_largest_slack(PyObject *self, PyObject *args)
         PyErr_NoMemory();
         goto done;
     }
+    if (!(s = seg_alloc(n, stack)))
+        goto done;
     {
         const double *cv = c.view.buf, *px = p.view.buf, *req = r.view.buf;
         for (Py_ssize_t ci = 0; ci < count && want > 0; ci++) {
@@ -535,6 +560,7 @@ static PyObject *py_largest_slack(PyObject *self, PyObject *args)
             PyTuple_SET_ITEM(out, i, PyLong_FromSsize_t(topi[i]));
     }
 done:
+    seg_free(s, stack);
     PyMem_Free(topv);
     PyMem_Free(topi);
     release(&c);
