@@ -147,48 +147,40 @@ static double pairwise_sum(const double *a, Py_ssize_t n)
     }
 }
 
-/* Check a path (n, 2), points (M, 2) and req (n, M); n, M out. */
-static int row_shapes(Buf *x, Buf *p, Buf *r, Py_ssize_t *n, Py_ssize_t *m)
+/* Check paths of n points ending in `last` (2) against points (M, 2) and req (n, M); M out. */
+static int shapes(Py_ssize_t n, Py_ssize_t last, Buf *p, Buf *r, Py_ssize_t *m)
 {
-    *n = x->view.shape[0];
     *m = p->view.shape[0];
-    if (x->view.shape[1] != 2 || p->view.shape[1] != 2) {
+    if (last != 2 || p->view.shape[1] != 2) {
         PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
         return -1;
     }
-    if (*n < 1) {
+    if (n < 1) {
         PyErr_SetString(PyExc_ValueError, "a path needs at least 1 point");
         return -1;
     }
-    if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
-        PyErr_Format(PyExc_ValueError, "req must be (%zd, %zd), got (%zd, %zd)", *n, *m,
+    if (r->view.shape[0] != n || r->view.shape[1] != *m) {
+        PyErr_Format(PyExc_ValueError, "req must be (%zd, %zd), got (%zd, %zd)", n, *m,
                      r->view.shape[0], r->view.shape[1]);
         return -1;
     }
     return 0;
 }
 
-/* The paths' shape (C, n, 2) against points (M, 2) and req (n, M). */
+/* One path (n, 2); n, M out. */
+static int row_shapes(Buf *x, Buf *p, Buf *r, Py_ssize_t *n, Py_ssize_t *m)
+{
+    *n = x->view.shape[0];
+    return shapes(*n, x->view.shape[1], p, r, m);
+}
+
+/* Paths (C, n, 2); C, n, M out. */
 static int batch_shapes(Buf *c, Buf *p, Buf *r, Py_ssize_t *count, Py_ssize_t *n,
                         Py_ssize_t *m)
 {
     *count = c->view.shape[0];
     *n = c->view.shape[1];
-    *m = p->view.shape[0];
-    if (c->view.shape[2] != 2 || p->view.shape[1] != 2) {
-        PyErr_SetString(PyExc_ValueError, "paths and points must end in 2 (x, y)");
-        return -1;
-    }
-    if (*n < 1) {
-        PyErr_SetString(PyExc_ValueError, "a path needs at least 1 point");
-        return -1;
-    }
-    if (r->view.shape[0] != *n || r->view.shape[1] != *m) {
-        PyErr_Format(PyExc_ValueError, "req must be (%zd, %zd), got (%zd, %zd)", *n, *m,
-                     r->view.shape[0], r->view.shape[1]);
-        return -1;
-    }
-    return 0;
+    return shapes(*n, c->view.shape[2], p, r, m);
 }
 
 /* Min slack of one path; with `merit`, also the sum of squared violations (pairwise). */
@@ -230,38 +222,8 @@ static int row_violation(const double *x, Py_ssize_t n, const double *p, Py_ssiz
     return 0;
 }
 
-PyDoc_STRVAR(min_slack_doc,
-             "min_slack(x, points, req) -> float\n\n"
-             "Min over segments and points of distance - req of path x (n, 2) [m]; inf "
-             "without points.");
-
-static PyObject *py_min_slack(PyObject *self, PyObject *args)
-{
-    PyObject *ox, *op, *orq;
-    Buf x = {0}, p = {0}, r = {0};
-    Py_ssize_t n, m;
-    double low;
-    PyObject *out = NULL;
-    if (!PyArg_ParseTuple(args, "OOO", &ox, &op, &orq))
-        return NULL;
-    if (take(ox, &x, 2, 0, 0, "x") < 0 || take(op, &p, 2, 0, 0, "points") < 0
-        || take(orq, &r, 2, 0, 0, "req") < 0 || row_shapes(&x, &p, &r, &n, &m) < 0)
-        goto done;
-    if (row_violation(x.view.buf, n, p.view.buf, m, r.view.buf, &low, NULL) == 0)
-        out = PyFloat_FromDouble(low);
-done:
-    release(&x);
-    release(&p);
-    release(&r);
-    return out;
-}
-
-PyDoc_STRVAR(violation_doc,
-             "violation(x, points, req) -> (min_slack, merit)\n\n"
-             "Min slack [m] and the sum of squared violations sum(min(slack, 0)^2) [m^2] of "
-             "path x (n, 2), summed in numpy's order.");
-
-static PyObject *py_violation(PyObject *self, PyObject *args)
+/* min_slack and violation: parse (x, points, req), evaluate; the float, or the pair. */
+static PyObject *row_call(PyObject *args, int with_merit)
 {
     PyObject *ox, *op, *orq;
     Buf x = {0}, p = {0}, r = {0};
@@ -273,13 +235,34 @@ static PyObject *py_violation(PyObject *self, PyObject *args)
     if (take(ox, &x, 2, 0, 0, "x") < 0 || take(op, &p, 2, 0, 0, "points") < 0
         || take(orq, &r, 2, 0, 0, "req") < 0 || row_shapes(&x, &p, &r, &n, &m) < 0)
         goto done;
-    if (row_violation(x.view.buf, n, p.view.buf, m, r.view.buf, &low, &merit) == 0)
-        out = Py_BuildValue("(dd)", low, merit);
+    if (row_violation(x.view.buf, n, p.view.buf, m, r.view.buf, &low,
+                      with_merit ? &merit : NULL) == 0)
+        out = with_merit ? Py_BuildValue("(dd)", low, merit) : PyFloat_FromDouble(low);
 done:
     release(&x);
     release(&p);
     release(&r);
     return out;
+}
+
+PyDoc_STRVAR(min_slack_doc,
+             "min_slack(x, points, req) -> float\n\n"
+             "Min over segments and points of distance - req of path x (n, 2) [m]; inf "
+             "without points.");
+
+static PyObject *py_min_slack(PyObject *self, PyObject *args)
+{
+    return row_call(args, 0);
+}
+
+PyDoc_STRVAR(violation_doc,
+             "violation(x, points, req) -> (min_slack, merit)\n\n"
+             "Min slack [m] and the sum of squared violations sum(min(slack, 0)^2) [m^2] of "
+             "path x (n, 2), summed in numpy's order.");
+
+static PyObject *py_violation(PyObject *self, PyObject *args)
+{
+    return row_call(args, 1);
 }
 
 PyDoc_STRVAR(linearise_doc,
