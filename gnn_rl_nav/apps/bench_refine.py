@@ -47,6 +47,7 @@ from gnn_rl_nav.core.refine import (
     refine,
     REFINE_SOLVED,
     RefineSettings,
+    SqpSettings,
 )
 from gnn_rl_nav.core.robot import BURGER
 
@@ -208,12 +209,8 @@ def single_rows(path, points, mask, margin, backends=SINGLE_BACKENDS, neighbours
     rows = []
     samples = path.shape[0]
     for backend in backends:
-        if backend == 'sqp-numpy':  # the sqp backend on its numpy kernels
-            from gnn_rl_nav.core.refine import SqpSettings
-
-            refiner = make_refiner('sqp', settings=SqpSettings(kernel='numpy'))
-        else:
-            refiner = make_refiner(backend)
+        refiner = make_refiner('sqp', settings=SqpSettings(kernel='numpy')) \
+            if backend == 'sqp-numpy' else make_refiner(backend)  # (sqp on its numpy kernels)
         refiner.refine_batch(path[:1], points[:1], mask[:1], margin[:1])  # build, warm
         times, batch_times, solved, used, cost = [], [], 0, {}, np.full(samples, np.nan)
         for i in range(samples):

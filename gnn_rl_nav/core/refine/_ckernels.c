@@ -47,8 +47,8 @@ static int take(PyObject *obj, Buf *b, int ndim, int writable, int integer, cons
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     const char *fmt;
     if (PyObject_GetBuffer(obj, &b->view, flags) < 0) {
-        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s float64 array", name,
-                     writable ? " writable" : "");
+        PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s %s array", name,
+                     writable ? " writable" : "", integer ? "int64" : "float64");
         return -1;
     }
     b->held = 1;
