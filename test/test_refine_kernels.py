@@ -238,6 +238,68 @@ print('ok', r.kernels.name)
     assert done.stdout.strip() == 'ok numpy'
 
 
+# -- the follower's pursued point (core/runtime.py, C `pursue`) ---------------------------------
+def _follower_row(rng, b: int, n: int, m: int, case: int):
+    path = np.cumsum(rng.normal(0.05, 0.15, (b, n, 2)), axis=1).astype(np.float32)
+    if case % 5 == 0:
+        path[:, 0] = 0.0  # a zero-length first segment
+    if case % 7 == 0 and n > 1:
+        path[:, 1] = path[:, 0]  # a zero-length segment inside
+    if case % 11 == 0:
+        path *= 0.01  # shorter than every lookahead
+    pts = rng.uniform(-1.5, 1.5, (b, m, 2)).astype(np.float32)
+    if case % 3 == 0 and m:
+        pts[:, 0] = path[:, -1]  # a point on the path
+    mask = rng.random((b, m)) < (0.0 if case % 13 == 0 else 0.8)  # (13: none of them real)
+    req = rng.uniform(0.05, 0.4, (b, m)).astype(np.float32)
+    return path, (pts, mask, req)
+
+
+@needs_c
+def test_pursued_point__the_c_kernel_gives_numpys_point_and_length_bit_for_bit():
+    from gnn_rl_nav.core import runtime
+    from gnn_rl_nav.core.settings import FollowerSettings
+
+    rng = np.random.default_rng(41)
+    for settings in (FollowerSettings(), FollowerSettings(lookahead=0.3, max_lookahead=1.2)):
+        for case in range(600):
+            b, n, m = int(rng.integers(1, 4)), int(rng.integers(1, 9)), int(rng.integers(0, 200))
+            path, obstacles = _follower_row(rng, b, n, m, case)
+            got = runtime.pursued_point(path, settings, obstacles, kernel='auto')
+            want = runtime.pursued_point(path, settings, obstacles, kernel='numpy')
+            assert got[0].dtype == want[0].dtype == np.float32, case
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1]), \
+                (case, got, want)
+    # a NaN path (an invalid row the pipeline zeroes first): both propagate it alike
+    path, obstacles = _follower_row(rng, 1, 5, 40, 1)
+    path[0, 2, 0] = np.nan
+    got = runtime.pursued_point(path, FollowerSettings(), obstacles)
+    want = runtime.pursued_point(path, FollowerSettings(), obstacles, kernel='numpy')
+    assert np.array_equal(got[0], want[0], equal_nan=True)
+    assert np.array_equal(got[1], want[1], equal_nan=True)
+
+
+@needs_c
+def test_pursued_point__other_dtypes_and_the_numpy_kernel_take_the_numpy_path(monkeypatch):
+    from gnn_rl_nav.core import runtime
+    from gnn_rl_nav.core.settings import FollowerSettings
+
+    calls = []
+    real = kernels._ckernels.pursue
+    monkeypatch.setattr(kernels._ckernels, 'pursue', lambda *a: calls.append(1) or real(*a))
+    rng = np.random.default_rng(5)
+    path, (pts, mask, req) = _follower_row(rng, 2, 5, 30, 1)
+    runtime.pursued_point(path, FollowerSettings(), (pts, mask, req))
+    assert calls == [1]
+    runtime.pursued_point(path, FollowerSettings(), (pts, mask, req), kernel='numpy')
+    a = runtime.pursued_point(path.astype(np.float64), FollowerSettings(),
+                              (pts.astype(np.float64), mask, req.astype(np.float64)))
+    assert calls == [1] and a[0].dtype == np.float64  # float64: numpy's, as before
+    with pytest.raises(ValueError, match='shapes'):
+        kernels._ckernels.pursue(path, np.zeros(1, np.float32), pts, mask, req,
+                                 np.zeros((2, 3), np.float32))
+
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize('compiler', ['cc', 'false'])
@@ -268,3 +330,34 @@ def test_package_build__compiles_the_c_kernels_or_goes_on_without_them(tmp_path,
              and n.endswith('.so')]
     assert 'gnn_rl_nav/core/refine/kernels.py' in names
     assert bool(built) == (compiler == 'cc'), (built, done.stderr[-2000:])
+
+
+# -- the APF's repulsion (core/runtime.py, C `repulsion`) --------------------------------------
+@needs_c
+def test_repulsion__the_c_kernel_gives_numpys_forces_bit_for_bit():
+    from gnn_rl_nav.core import runtime
+
+    rng = np.random.default_rng(43)
+    for case in range(800):
+        b, n, m = int(rng.integers(1, 4)), int(rng.integers(1, 9)), int(rng.integers(0, 260))
+        path = np.cumsum(rng.normal(0.05, 0.15, (b, n, 2)), axis=1).astype(np.float32)
+        pts = rng.uniform(-1.5, 1.5, (b, m, 2)).astype(np.float32)
+        if case % 4 == 0 and m:
+            pts[:, 0] = path[:, 0]  # a point on the path: d at its floor, the unit from 1e-9
+        mask = rng.random((b, m)) < (0.0 if case % 17 == 0 else 0.8)
+        k_rep = rng.uniform(0.0, 0.01, b).astype(np.float32)
+        margin = None if case % 3 == 0 else rng.uniform(0, 0.2, (b, m)).astype(np.float32)
+        moved = None if case % 2 else rng.normal(0, 0.05, (b, n, m, 2)).astype(np.float32)
+        r_safe = float(rng.uniform(0.2, 1.0))
+        got = runtime.repulsion(path, pts, mask, k_rep, r_safe, margin, moved=moved)
+        want = runtime.repulsion(path, pts, mask, k_rep, r_safe, margin, moved=moved,
+                                 kernel='numpy')
+        assert got.dtype == want.dtype == np.float32
+        assert np.array_equal(got, want), (case, np.abs(got - want).max())
+    # float64 rows (a caller's own): numpy's path, float64 out
+    out = runtime.repulsion(path.astype(np.float64), pts.astype(np.float64), mask,
+                            k_rep.astype(np.float64), 0.5)
+    assert out.dtype == np.float64
+    with pytest.raises(ValueError, match='shapes'):
+        kernels._ckernels.repulsion(path, pts, mask, np.zeros(b + 1, np.float32), None, None,
+                                    0.5, 0.02, np.zeros(path.shape, np.float32))

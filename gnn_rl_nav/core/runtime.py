@@ -42,6 +42,7 @@ import numpy as np
 
 from gnn_rl_nav.core.observation import finite_rows, ObservationSpec
 from gnn_rl_nav.core.onnx_policy import onnx_beside, OnnxPolicy
+from gnn_rl_nav.core.refine.kernels import _ckernels  # None where the extension was not built
 from gnn_rl_nav.core.settings import (
     AT_GOAL,
     BODY_TOLERANCE,
@@ -195,10 +196,37 @@ def obstacles(obs: Observation, spec: ObservationSpec, robot_radius: float
 
 
 # -- APF (core/apf.py, Eq. 9-10) -----------------------------------------------------------------
+def _repulsion_c(path, points, mask, k_rep, r_safe, margin, min_distance, moved):
+    """:func:`repulsion` in one call of the C kernels (float32 rows), or None (no fit)."""
+    f32 = np.float32
+    arrays = [a for a in (path, points, k_rep, margin, moved) if a is not None]
+    if _ckernels is None or any(a.dtype != f32 for a in arrays) or mask.dtype != np.bool_ \
+            or path.ndim != 3 or k_rep.shape != (len(path),):
+        return None
+    out = np.empty(path.shape, dtype=f32)
+    _ckernels.repulsion(
+        np.ascontiguousarray(path), np.ascontiguousarray(points), np.ascontiguousarray(mask),
+        np.ascontiguousarray(k_rep), None if margin is None else np.ascontiguousarray(margin),
+        None if moved is None else np.ascontiguousarray(moved), float(r_safe),
+        float(min_distance), out)
+    return out
+
+
 def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.ndarray,
               r_safe: float, margin: np.ndarray | None = None,
-              min_distance: float = 0.02, moved: np.ndarray | None = None) -> np.ndarray:
-    """(B, n, 2) sum of the repulsive forces of Eq. 10 on every path point [m]."""
+              min_distance: float = 0.02, moved: np.ndarray | None = None,
+              kernel: str = 'auto') -> np.ndarray:
+    """
+    (B, n, 2) sum of the repulsive forces of Eq. 10 on every path point [m].
+
+    ``kernel``: ``auto`` runs float32 rows in one call of the C kernels where they are built
+    (``repulsion`` in ``core/refine/_ckernels.c``: the same values bit for bit, the sum in
+    numpy's order; issue 14), ``numpy`` always here.
+    """
+    if kernel == 'auto':
+        fast = _repulsion_c(path, points, mask, k_rep, r_safe, margin, min_distance, moved)
+        if fast is not None:
+            return fast
     diff = path[:, :, None, :] - points[:, None, :, :]  # q - O
     if moved is not None:  # (B, n, M, 2): the obstacles when the robot reaches each point
         diff = diff - moved
@@ -293,10 +321,35 @@ def chord_clearance(targets: np.ndarray, points: np.ndarray, mask: np.ndarray,
     return np.where(mask[:, None, :], gap, np.inf).min(-1)
 
 
+def _pursued_point_c(path: np.ndarray, lookaheads: list[float], points: np.ndarray,
+                     mask: np.ndarray, required: np.ndarray):
+    """:func:`pursued_point` with obstacles in one call of the C kernels, or None (no fit)."""
+    f32 = np.float32
+    if _ckernels is None or path.dtype != f32 or points.dtype != f32 or required.dtype != f32 \
+            or mask.dtype != np.bool_ or path.ndim != 3 or path.shape[1] < 1:
+        return None
+    out = np.empty((len(path), 3), dtype=f32)
+    _ckernels.pursue(np.ascontiguousarray(path), np.asarray(lookaheads, dtype=f32),
+                     np.ascontiguousarray(points), np.ascontiguousarray(mask),
+                     np.ascontiguousarray(required), out)
+    return out[:, :2], out[:, 2]
+
+
 def pursued_point(path: np.ndarray, settings: FollowerSettings,
-                  obstacles: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Return the steered-at point (B, 2) and the path length (B,) [m] (core.follower's twin)."""
+                  obstacles: tuple | None = None,
+                  kernel: str = 'auto') -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the steered-at point (B, 2) and the path length (B,) [m] (core.follower's twin).
+
+    ``kernel``: ``auto`` runs the obstacle case (float32) in one call of the C kernels where
+    they are built (``core/refine/_ckernels.c``, ``pursue``: the same values bit for bit, ~20x
+    fewer calls on a robot's row, issue 14), ``numpy`` always here.
+    """
     longer = settings.lookaheads() if obstacles is not None else []
+    if longer and kernel == 'auto':
+        fast = _pursued_point_c(path, longer + [settings.lookahead], *obstacles)
+        if fast is not None:
+            return fast
     along, total = points_along(path, longer + [settings.lookahead])  # farthest first, base last
     if not longer:
         return along[:, 0], total

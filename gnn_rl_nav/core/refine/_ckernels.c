@@ -41,28 +41,37 @@ static void release(Buf *b)
     }
 }
 
-/* Take a C-contiguous buffer of `ndim` dimensions of float64 ('d') or int64 ('q'/'l'). */
-static int take(PyObject *obj, Buf *b, int ndim, int writable, int integer, const char *name)
+/* Take a C-contiguous buffer of `ndim` dimensions of one kind: 'd' float64, 'q' int64 (also
+ * 'l' where long is 64-bit), 'f' float32, '?' bool. */
+static int take_kind(PyObject *obj, Buf *b, int ndim, int writable, char kind, const char *name)
 {
     int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    const char *label = kind == 'd' ? "float64" : kind == 'q' ? "int64"
+                        : kind == 'f' ? "float32" : "bool";
+    Py_ssize_t size = kind == 'f' ? 4 : kind == '?' ? 1 : 8;
     const char *fmt;
     if (PyObject_GetBuffer(obj, &b->view, flags) < 0) {
         PyErr_Format(PyExc_ValueError, "%s must be a C-contiguous%s %s array", name,
-                     writable ? " writable" : "", integer ? "int64" : "float64");
+                     writable ? " writable" : "", label);
         return -1;
     }
     b->held = 1;
     fmt = b->view.format ? b->view.format : "B";
     if (*fmt == '<' || *fmt == '=' || *fmt == '@')
         fmt++;
-    if (b->view.ndim != ndim || b->view.itemsize != 8
-        || (integer ? (strcmp(fmt, "q") != 0 && strcmp(fmt, "l") != 0) : strcmp(fmt, "d") != 0)) {
-        PyErr_Format(PyExc_ValueError, "%s must be a %d-d %s array", name, ndim,
-                     integer ? "int64" : "float64");
+    if (b->view.ndim != ndim || b->view.itemsize != size
+        || (fmt[0] != kind && !(kind == 'q' && fmt[0] == 'l')) || fmt[1] != '\0') {
+        PyErr_Format(PyExc_ValueError, "%s must be a %d-d %s array", name, ndim, label);
         release(b);
         return -1;
     }
     return 0;
+}
+
+/* float64 arrays, or int64 with `integer` (the refinement's). */
+static int take(PyObject *obj, Buf *b, int ndim, int writable, int integer, const char *name)
+{
+    return take_kind(obj, b, ndim, writable, integer ? 'q' : 'd', name);
 }
 
 /* The segments of one path (n, 2): start a, vector e = q - a, |e|^2 >= EPS_LEN2. */
@@ -552,7 +561,221 @@ done:
     return out;
 }
 
+/* -- the follower's pursued point (core.runtime.pursued_point), float32 ---------------------- */
+
+/* numpy's minimum / maximum of two float32 (a NaN in either wins) and clip(x, 0, 1). */
+static float np_min(float a, float b) { return (a <= b || isnan(a)) ? a : b; }
+static float np_max(float a, float b) { return (a >= b || isnan(a)) ? a : b; }
+static float np_clip01(float x)
+{
+    float m = isnan(x) ? x : (x > 0.0f ? x : 0.0f);
+    return isnan(m) ? m : (m < 1.0f ? m : 1.0f);
+}
+
+/* float32 arrays, or bool with `boolean` (the follower's and the APF's). */
+static int take32(PyObject *obj, Buf *b, int ndim, int writable, int boolean, const char *name)
+{
+    return take_kind(obj, b, ndim, writable, boolean ? '?' : 'f', name);
+}
+
+PyDoc_STRVAR(pursue_doc,
+"pursue(path, look, points, mask, required, out)\n\n"
+"runtime.pursued_point with obstacles, per row: the points at the arc lengths look (K+1,)\n"
+"(points_along), the farthest of the first K whose chord from the origin keeps `required`\n"
+"from every masked point (chord_clearance >= 0), else the last; out (B, 3) = (x, y, path\n"
+"length). path (B, n, 2), points (B, M, 2), required (B, M) float32, mask (B, M) bool.");
+
+static PyObject *py_pursue(PyObject *self, PyObject *args)
+{
+    PyObject *opath, *olook, *opts, *omask, *oreq, *oout;
+    Buf pa = {0}, lk = {0}, pt = {0}, mk = {0}, rq = {0}, ou = {0};
+    PyObject *ret = NULL;
+    float *buf = NULL;
+    if (!PyArg_ParseTuple(args, "OOOOOO", &opath, &olook, &opts, &omask, &oreq, &oout))
+        return NULL;
+    if (take32(opath, &pa, 3, 0, 0, "path") < 0 || take32(olook, &lk, 1, 0, 0, "look") < 0
+        || take32(opts, &pt, 3, 0, 0, "points") < 0 || take32(omask, &mk, 2, 0, 1, "mask") < 0
+        || take32(oreq, &rq, 2, 0, 0, "required") < 0 || take32(oout, &ou, 2, 1, 0, "out") < 0)
+        goto done;
+    {
+        Py_ssize_t b = pa.view.shape[0], n = pa.view.shape[1], k1 = lk.view.shape[0];
+        Py_ssize_t m = pt.view.shape[1];
+        if (pa.view.shape[2] != 2 || n < 1 || k1 < 2 || pt.view.shape[0] != b
+            || pt.view.shape[2] != 2 || mk.view.shape[0] != b || mk.view.shape[1] != m
+            || rq.view.shape[0] != b || rq.view.shape[1] != m || ou.view.shape[0] != b
+            || ou.view.shape[1] != 3) {
+            PyErr_SetString(PyExc_ValueError, "pursue: shapes do not match (path (B, n>=1, 2), "
+                            "look (K+1>=2,), points (B, M, 2), mask and required (B, M), "
+                            "out (B, 3))");
+            goto done;
+        }
+        /* per row: pts (n+1, 2), seg (n, 2), seg_len (n), cum (n), along (k1, 2) */
+        buf = PyMem_Malloc((size_t)(2 * (n + 1) + 4 * n + 2 * k1) * sizeof(float));
+        if (!buf) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        const float *path = pa.view.buf, *look = lk.view.buf, *pts = pt.view.buf;
+        const float *req = rq.view.buf;
+        const char *mask = mk.view.buf;
+        float *out = ou.view.buf;
+        float *p = buf, *seg = p + 2 * (n + 1), *len = seg + 2 * n, *cum = len + n;
+        float *along = cum + n;
+        for (Py_ssize_t r = 0; r < b; r++) {
+            const float *q = path + r * n * 2, *pr = pts + r * m * 2, *rr = req + r * m;
+            const char *mr = mask + r * m;
+            float total;
+            Py_ssize_t first = -1;
+            p[0] = 0.0f;
+            p[1] = 0.0f;
+            memcpy(p + 2, q, (size_t)n * 2 * sizeof(float));
+            for (Py_ssize_t i = 0; i < n; i++) { /* points_along: segments, their lengths */
+                float sx = p[2 * i + 2] - p[2 * i], sy = p[2 * i + 3] - p[2 * i + 1];
+                seg[2 * i] = sx;
+                seg[2 * i + 1] = sy;
+                len[i] = sqrtf(sx * sx + sy * sy);
+                cum[i] = i ? cum[i - 1] + len[i] : len[i];
+            }
+            total = cum[n - 1];
+            for (Py_ssize_t k = 0; k < k1; k++) {
+                float sk = np_min(look[k], total), before, t;
+                Py_ssize_t idx = 0;
+                for (Py_ssize_t i = 0; i < n; i++)
+                    idx += cum[i] < sk;
+                if (idx > n - 1)
+                    idx = n - 1;
+                before = idx > 0 ? cum[idx - 1] : 0.0f;
+                t = np_clip01((sk - before) / np_max(len[idx], (float)1e-9));
+                along[2 * k] = p[2 * idx] + t * seg[2 * idx];
+                along[2 * k + 1] = p[2 * idx + 1] + t * seg[2 * idx + 1];
+            }
+            for (Py_ssize_t k = 0; k < k1 - 1 && first < 0; k++) { /* chord_clearance >= 0 */
+                float tx = along[2 * k], ty = along[2 * k + 1];
+                float len2 = np_max(tx * tx + ty * ty, (float)1e-12), low = INFINITY;
+                for (Py_ssize_t j = 0; j < m; j++) {
+                    float px = pr[2 * j], py = pr[2 * j + 1], t, dx, dy, gap;
+                    if (!mr[j])
+                        continue;
+                    t = np_clip01((px * tx + py * ty) / len2);
+                    dx = px - t * tx;
+                    dy = py - t * ty;
+                    gap = sqrtf(dx * dx + dy * dy) - rr[j];
+                    if (isnan(gap)) {
+                        low = gap;
+                        break;
+                    }
+                    if (gap < low)
+                        low = gap;
+                }
+                if (m == 0 || low >= 0.0f)
+                    first = k;
+            }
+            if (first < 0)
+                first = k1 - 1;
+            out[3 * r] = along[2 * first];
+            out[3 * r + 1] = along[2 * first + 1];
+            out[3 * r + 2] = total;
+        }
+    }
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    PyMem_Free(buf);
+    release(&pa);
+    release(&lk);
+    release(&pt);
+    release(&mk);
+    release(&rq);
+    release(&ou);
+    return ret;
+}
+
+/* -- the APF's repulsion (core.runtime.repulsion, Eq. 10), float32 ------------------------- */
+
+PyDoc_STRVAR(repulsion_doc,
+"repulsion(path, points, mask, k_rep, margin, moved, r_safe, min_distance, out)\n\n"
+"runtime.repulsion: out (B, n, 2) = k_rep x the sum over the masked points within r_safe of\n"
+"(1/d - 1/r_safe) / d^2 along (q - p) / |q - p|, d = |q - p| - margin (>= min_distance),\n"
+"the points moved by `moved` (B, n, M, 2) when not None; the sum in numpy's order (0, then\n"
+"point by point). path (B, n, 2), points (B, M, 2), margin (B, M) or None, k_rep (B,)\n"
+"float32; mask (B, M) bool.");
+
+static PyObject *py_repulsion(PyObject *self, PyObject *args)
+{
+    PyObject *opath, *opts, *omask, *ok, *omargin, *omoved, *oout;
+    double r_safe, min_distance;
+    Buf pa = {0}, pt = {0}, mk = {0}, kr = {0}, mg = {0}, mv = {0}, ou = {0};
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "OOOOOOddO", &opath, &opts, &omask, &ok, &omargin, &omoved,
+                          &r_safe, &min_distance, &oout))
+        return NULL;
+    if (take32(opath, &pa, 3, 0, 0, "path") < 0 || take32(opts, &pt, 3, 0, 0, "points") < 0
+        || take32(omask, &mk, 2, 0, 1, "mask") < 0 || take32(ok, &kr, 1, 0, 0, "k_rep") < 0
+        || (omargin != Py_None && take32(omargin, &mg, 2, 0, 0, "margin") < 0)
+        || (omoved != Py_None && take32(omoved, &mv, 4, 0, 0, "moved") < 0)
+        || take32(oout, &ou, 3, 1, 0, "out") < 0)
+        goto done;
+    {
+        Py_ssize_t b = pa.view.shape[0], n = pa.view.shape[1], m = pt.view.shape[1];
+        if (pa.view.shape[2] != 2 || pt.view.shape[0] != b || pt.view.shape[2] != 2
+            || mk.view.shape[0] != b || mk.view.shape[1] != m || kr.view.shape[0] != b
+            || (mg.held && (mg.view.shape[0] != b || mg.view.shape[1] != m))
+            || (mv.held && (mv.view.shape[0] != b || mv.view.shape[1] != n
+                            || mv.view.shape[2] != m || mv.view.shape[3] != 2))
+            || ou.view.shape[0] != b || ou.view.shape[1] != n || ou.view.shape[2] != 2) {
+            PyErr_SetString(PyExc_ValueError, "repulsion: shapes do not match (path (B, n, 2), "
+                            "points (B, M, 2), mask and margin (B, M), k_rep (B,), moved "
+                            "(B, n, M, 2), out (B, n, 2))");
+            goto done;
+        }
+        const float *path = pa.view.buf, *pts = pt.view.buf, *k_rep = kr.view.buf;
+        const float *margin = mg.held ? mg.view.buf : NULL, *moved = mv.held ? mv.view.buf : NULL;
+        const char *mask = mk.view.buf;
+        float *out = ou.view.buf;
+        /* numpy's scalars: python floats cast to float32 (1 / r_safe computed in double) */
+        const float rs = (float)r_safe, inv = (float)(1.0 / r_safe), md = (float)min_distance;
+        const float eps = (float)1e-9;
+        for (Py_ssize_t r = 0; r < b; r++) {
+            for (Py_ssize_t i = 0; i < n; i++) {
+                float qx = path[(r * n + i) * 2], qy = path[(r * n + i) * 2 + 1];
+                float ax = 0.0f, ay = 0.0f;
+                const float *mvi = moved ? moved + (r * n + i) * m * 2 : NULL;
+                for (Py_ssize_t j = 0; j < m; j++) {
+                    float dx = qx - pts[(r * m + j) * 2], dy = qy - pts[(r * m + j) * 2 + 1];
+                    float centre, d, mag, cen;
+                    if (mvi) {
+                        dx = dx - mvi[2 * j];
+                        dy = dy - mvi[2 * j + 1];
+                    }
+                    centre = sqrtf(dx * dx + dy * dy);
+                    d = margin ? centre - margin[r * m + j] : centre;
+                    d = np_max(d, md);
+                    mag = (mask[r * m + j] && d <= rs) ? (1.0f / d - inv) / (d * d) : 0.0f;
+                    cen = np_max(centre, eps);
+                    ax = ax + mag * (dx / cen);
+                    ay = ay + mag * (dy / cen);
+                }
+                out[(r * n + i) * 2] = k_rep[r] * ax;
+                out[(r * n + i) * 2 + 1] = k_rep[r] * ay;
+            }
+        }
+    }
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    release(&pa);
+    release(&pt);
+    release(&mk);
+    release(&kr);
+    release(&mg);
+    release(&mv);
+    release(&ou);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"repulsion", py_repulsion, METH_VARARGS, repulsion_doc},
+    {"pursue", py_pursue, METH_VARARGS, pursue_doc},
     {"min_slack", py_min_slack, METH_VARARGS, min_slack_doc},
     {"violation", py_violation, METH_VARARGS, violation_doc},
     {"linearise", py_linearise, METH_VARARGS, linearise_doc},
@@ -563,7 +786,8 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_ckernels",
-    "The sqp refinement's inner loops in C (see kernels.py): numpy's values, bit for bit.", -1,
+    "The robot's inner loops in C (the sqp refinement's, kernels.py; the follower's "
+    "pursued point and the APF's repulsion, runtime.py): numpy's values, bit for bit.", -1,
     methods, NULL, NULL, NULL, NULL,
 };
 
