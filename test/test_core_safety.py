@@ -283,6 +283,23 @@ def test_command_gate__expired_readings_and_holds_send_zero_and_the_watchdog_sto
     assert gate.send(0.2, 0.0, 0.7) == (0.2, 0.0)
 
 
+def test_command_gate__a_bad_reading_stops_a_moving_robot_at_once_until_a_good_one():
+    gate, sent = _gate(timeout=0.5)
+    gate.mark('scan', 0.0)
+    gate.mark('odom', 0.0)
+    assert gate.send(0.2, 0.1, 0.1) == (0.2, 0.1)
+    gate.invalidate('scan')  # (the watchdog need not look: the zero goes out now)
+    assert sent[-1] == (0.0, 0.0) and not gate.moving
+    n = len(sent)
+    gate.invalidate('odom')  # standing: nothing more to send
+    assert len(sent) == n
+    assert gate.send(0.2, 0.0, 0.2) == (0.0, 0.0)
+    assert 'no valid scan' in gate.stale(0.2)
+    gate.mark('scan', 0.2)
+    gate.mark('odom', 0.2)
+    assert gate.send(0.2, 0.0, 0.25) == (0.2, 0.0)
+
+
 def test_reading_time__uses_a_plausible_stamp_and_ignores_an_implausible_one():
     from gnn_rl_nav.core.command_gate import reading_time
 

@@ -6,6 +6,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+import pytest
 import rclpy.node
 from rclpy.parameter import Parameter
 from ros_helpers import median_period
@@ -93,7 +94,8 @@ def test_health_output__a_stale_scan_turns_the_status_to_error_and_a_broken_view
                   since=time.monotonic())
 
 
-def test_health_output__on_a_wait_loop_builds_markers_only_for_a_reader(session):
+@pytest.mark.parametrize('output_name', ['markers', 'diagnostics'])
+def test_health_output__on_a_wait_loop_builds_an_output_only_for_a_reader(session, output_name):
     from gnn_rl_nav.ros.wait_loop import WaitLoop
 
     fake = FakeNavigator()
@@ -103,17 +105,24 @@ def test_health_output__on_a_wait_loop_builds_markers_only_for_a_reader(session)
         asked.append(time.monotonic())
         return fake.view()
 
-    node = _node(session, diagnostics_rate_hz=0.0, markers_rate_hz=10.0)
+    rates = {'markers_rate_hz': 0.0, 'diagnostics_rate_hz': 0.0, f'{output_name}_rate_hz': 10.0}
+    node = _node(session, **rates)
     failures = []
     loop = WaitLoop(node, 'health', failures.append)
     output = HealthOutput(node, view, loop=loop)
+    pub = getattr(output, f'{output_name}_pub')
     loop.start()
     try:
-        time.sleep(1.0)  # ten timer periods on the loop's thread, and nobody reads the markers
-        assert asked == [] and output.markers_pub.get_subscription_count() == 0
-        markers = session.record(MarkerArray, '/tb3_0/navigator/markers')
-        _, msg = markers.wait_for(lambda m: True, timeout=20.0)
-        assert 'tb3_0/footprint' in {x.ns for x in msg.markers} and asked
+        time.sleep(1.0)  # ten timer periods on the loop's thread, and nobody reads the output
+        assert asked == [] and pub.get_subscription_count() == 0
+        if output_name == 'markers':
+            markers = session.record(MarkerArray, '/tb3_0/navigator/markers')
+            _, msg = markers.wait_for(lambda m: True, timeout=20.0)
+            assert 'tb3_0/footprint' in {x.ns for x in msg.markers} and asked
+        else:
+            diag = session.record(DiagnosticArray, '/diagnostics')
+            _, msg = diag.wait_for(lambda m: True, timeout=20.0)
+            assert msg.status[0].name.endswith('tb3_0') and asked
     finally:
         loop.close()
     assert failures == []

@@ -107,3 +107,42 @@ def test_wait_loop_poll__takes_a_polled_subscriptions_messages_once_in_order_on_
     finally:
         loop.close()
 
+
+
+def test_wait_loop__then_follows_a_wakes_messages_and_another_thread_may_take_them_in_order(
+        session):
+    """The navigator's scans: the tick (``then``) after each wake's scans; the watchdog's poll."""
+    node = session.add(rclpy.create_node('loop_then', context=session.context))
+    got: list[tuple[str, str]] = []
+    thens: list[tuple[str, int]] = []
+    loop = WaitLoop(node, 'then_loop', on_failure=lambda exc: got.append(('failure', repr(exc))))
+    sub = node.create_subscription(String, 'then_topic', lambda m: got.append(
+        (threading.current_thread().name, m.data)), 20, callback_group=NOT_EXECUTED)
+    loop.add_subscription(sub, then=lambda: thens.append(
+        (threading.current_thread().name, len(got))))
+    pub = session.node.create_publisher(String, 'then_topic', 20)
+    loop.start()
+    try:
+        wait_until(lambda: pub.get_subscription_count() > 0, 5.0, 'discovery')
+        for k in range(3):
+            pub.publish(String(data=str(k)))
+            wait_until(lambda k=k: len(thens) == k + 1, 5.0, f'then after message {k}')
+        # each then ran on the loop's thread after its message was handled
+        assert thens == [('then_loop', 1), ('then_loop', 2), ('then_loop', 3)]
+        assert {name for name, _ in got} == {'then_loop'}
+        # another thread takes what waits (the loop's lock keeps the order); then is not called
+        taken = []
+        with loop._poll_lock:  # hold the loop off while the messages arrive
+            for k in range(3, 8):
+                pub.publish(String(data=str(k)))
+            time.sleep(0.5)
+            taken.append(loop.poll(waited=True))
+        assert taken == [5]
+        assert [d for _, d in got] == [str(k) for k in range(8)]
+        assert {name for name, _ in got[3:]} == {threading.current_thread().name}
+        time.sleep(0.2)
+        assert len(thens) == 3 and loop.poll(waited=True) == 0
+        assert loop.poll() == 0  # without waited: only polled subscriptions (none here)
+        assert loop.alive and loop.failure is None
+    finally:
+        loop.close()

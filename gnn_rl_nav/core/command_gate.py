@@ -8,7 +8,9 @@ The last line before a velocity command leaves the navigator: freshness, holds, 
   the stamp alone while a simulated clock has not started); a reading time more than
   ``PLAUSIBLE_DELAY_S[1]`` ahead of the clock does not count as fresh, and the next reading
   replaces it;
-* a *hold* (a blind LiDAR, an odometry jump, shutdown) forces zero until it is released;
+* a *hold* (a blind LiDAR, an odometry jump, shutdown) forces zero until it is released, and
+  so does a bad reading (:meth:`CommandGate.invalidate`) until the next good one; both send the
+  zero at once when the robot moves;
 * :meth:`CommandGate.send` publishes, under one lock, zero when a sensor is older than
   ``sensor_timeout_s`` or a hold is set, else the command clamped to the robot model's limits,
   whatever the pipeline computed; so a tick that started with fresh data and took a second
@@ -78,9 +80,15 @@ class CommandGate:
                 self._fresh[sensor] = taken
 
     def invalidate(self, sensor: str) -> None:
-        """Record a bad reading: ``sensor`` counts as missing from now on."""
+        """
+        Record a bad reading: ``sensor`` counts as missing from now on.
+
+        A moving robot gets its zero now (as for a hold), not when the watchdog next looks.
+        """
         with self._lock:
             self._fresh[sensor] = None
+            if self.moving:
+                self._publish(0.0, 0.0)
 
     def age(self, sensor: str, now: float) -> float | None:
         with self._lock:

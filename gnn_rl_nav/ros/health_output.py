@@ -95,7 +95,7 @@ class HealthOutput:
         navigator's ``health`` thread) instead of the node's executor.
 
     Nothing is built for an output nobody reads (no matched subscription): a ``MarkerArray``
-    cost ~2 ms of CPU here.
+    cost ~2 ms of CPU here, a ``DiagnosticArray`` ~1 ms.
     """
 
     def __init__(self, node: Node, view: Callable[[], NavigatorView],
@@ -159,7 +159,15 @@ class HealthOutput:
         return summary, thresholds
 
     def publish_diagnostics(self) -> None:
-        """Publish one ``DiagnosticArray`` (a timer's callback; never raises)."""
+        """
+        Publish one ``DiagnosticArray`` (a timer's callback; never raises; none for nobody).
+
+        While nobody reads ``/diagnostics`` (no aggregator, no monitor) nothing is built: ~0.1 ms
+        of CPU a tick here (issue 14). The first array a new reader gets counts its rates over
+        the time since the last one built (the window reaches back to it).
+        """
+        if self.diagnostics_pub.get_subscription_count() == 0:
+            return
         try:
             summary, thresholds = self.summary(self._view())
             msg = diagnostic_array([summary], thresholds, self._node.get_clock().now().to_msg())

@@ -4,10 +4,10 @@ The ``navigator`` program: ``ros2 run gnn_rl_nav navigator`` starts :func:`main`
 It checks the command line (unknown parameters, params files, YAML, namespace, remaps: one line
 and exit 2), starts rclpy without its signal handlers, builds the
 :class:`~gnn_rl_nav.ros.navigator_node.NavigatorNode` (a policy file it cannot use: exit 1,
-naming it) and spins it on a single-threaded executor (the control tick, the sensors, the
-watchdog and the fleet reader are threads of the node's own). SIGINT and SIGTERM only wake the
-main thread, which sends the zero and leaves within a second; so does the lifecycle's shutdown
-transition, and so does a tick or sensor callback that raises.
+naming it) and spins it on a single-threaded executor (the control loop of scans and ticks,
+the health timers, the watchdog and the fleet reader are threads of the node's own). SIGINT
+and SIGTERM only wake the main thread, which sends the zero and leaves within a second; so does
+the lifecycle's shutdown transition, and so does a tick or sensor callback that raises.
 """
 
 from __future__ import annotations
@@ -70,10 +70,10 @@ def main(args=None) -> int:
             _fatal(str(exc).splitlines()[0])
             return EXIT_CODE_CONFIG
         # One thread for the node's rare callbacks (goals, controls, parameters, lifecycle,
-        # /clock, health); the tick, the sensors, the watchdog and the fleet reader are threads
-        # of the node's own. A MultiThreadedExecutor for all of it cost ~7 ms of CPU per 10 Hz
-        # tick here, idle: it rebuilds its wait set in Python at least twice per callback
-        # (issue 14). (rclpy's experimental
+        # /clock); the control loop (scans and tick), the health timers, the watchdog and the
+        # fleet reader are threads of the node's own. A MultiThreadedExecutor for all of it
+        # cost ~7 ms of CPU per 10 Hz tick here, idle: it rebuilds its wait set in Python at
+        # least twice per callback (issue 14). (rclpy's experimental
         # EventsExecutor has no guard conditions, and with the tick run from the scan callback
         # instead it stopped after the first status.)
         executor = SingleThreadedExecutor()

@@ -20,16 +20,16 @@ Topics (relative, so the namespace moves them all, except the shared fleet topic
   ``k_rep``, ``core_ms``, ...), ``/fleet/states`` (this robot's world-frame state, every tick
   while odometry is fresh).
 
-Threads: the control tick (timer at ``control_rate_hz``, and at once on each scan with
-``tick_on_scan``) and the scans each run on a thread of their own that waits on its entities
-alone (:mod:`gnn_rl_nav.ros.wait_loop`: a long tick delays no scan callback, and neither pays
-for the executor's wait set), and so do the health timers (``/diagnostics``, markers);
-odometry wakes no thread: each scan and each tick first takes the messages waiting, in order
-(``WaitLoop.poll``); goals, operator controls, parameters and lifecycle on one
-single-threaded executor (``navigator_main``); the watchdog is a thread of its own (steady
-clock; it wakes when a moving robot's reading expires, at least every 0.1 s, every 20 ms under
-sim time); so is the fleet states' reader, outside
-the executor (a flood cannot delay the sensors, nor hide a real neighbour behind its
+Threads: the scans and the control tick (timer at ``control_rate_hz``, and at once after each
+scan with ``tick_on_scan``) run on the ``control`` thread, which waits on those two alone
+(:mod:`gnn_rl_nav.ros.wait_loop`: one wake per scan, none of the executor's wait set), and the
+health timers (``/diagnostics``, markers) on one of their own; odometry wakes no thread: each
+scan and each tick first takes the messages waiting, in order (``WaitLoop.poll``); goals,
+operator controls, parameters and lifecycle on one single-threaded executor
+(``navigator_main``); the watchdog is a thread of its own (steady clock; it wakes when a moving
+robot's reading expires, at least every 0.5 s, every 20 ms under sim time, and takes the
+readings a long tick left waiting before it judges them); so is the fleet states' reader,
+outside the executor (a flood cannot delay the sensors, nor hide a real neighbour behind its
 backlog). Callbacks convert, check with the ROS-free core and store; the tick builds the
 observation, calls the core (:mod:`gnn_rl_nav.core.runtime`: the exported policy on
 onnxruntime, no torch; or the torch checkpoint with ``inference: torch``) and publishes. The
@@ -143,10 +143,16 @@ FLEET_TOPIC = '/fleet/states'
 BASE_FRAME = 'base_footprint'
 
 WATCHDOG_PERIOD_S = 0.02  # [s] the watchdog's period under sim time or without a valid reading
-# [s] its longest wait: a moving robot's watchdog wakes when its oldest reading expires (the
-# gate's ages say when), and at least this often (a reading refused meanwhile); a standing
-# robot's too (the fleet-stop listen window); a command that starts the robot wakes it at once.
-WATCHDOG_MAX_WAIT_S = 0.1
+# [s] its longest waits. A moving robot's watchdog wakes when its oldest reading expires (the
+# gate's ages say when), and at least this often (a reading replaced by an older one); a
+# standing robot's at least once a second (the look at cmd_vel's other writers), at the end of
+# the fleet-stop listen window, and every 0.1 s while it waits for a latched /fleet/stop. What
+# stops the robot sooner does not wait for it: a hold and a bad reading send their zero at once
+# (CommandGate), a command that starts the robot and a shorter sensor_timeout_s wake it. Each
+# wake costs ~0.14 ms of CPU here (issue 14): ten a second were a twentieth of a tick's CPU.
+WATCHDOG_MAX_WAIT_S = 0.5
+WATCHDOG_STANDING_WAIT_S = 1.0
+WATCHDOG_LISTEN_POLL_S = 0.1
 CLOCK_STALL_S = 3.0  # [s] of steady time without /clock moving: held (use_sim_time)
 # [s] after start the robot does not move until a latched /fleet/stop had time to arrive
 # (discovery of its writer); a stop message received meanwhile holds it at once. Once a writer
@@ -267,16 +273,20 @@ class NavigatorNode(LifecycleNode):
                                                  event_callbacks=NO_PUB_EVENTS)
         self._fleet_pub = self.create_publisher(Odometry, FLEET_TOPIC, FLEET_PUB_QOS)
         sensor_group = MutuallyExclusiveCallbackGroup()  # goals and controls
-        # Scans: the 'sensors' thread waits on them (ros/wait_loop.py). Odometry (raw:
-        # conversions.odom_from_cdr is a tenth of the cost of building the message) is polled,
-        # every message in order, when a scan or a tick needs the pose: a thread woken for each
-        # of its 20-30 messages a second cost ~0.3 ms of CPU each, a quarter of a navigating
-        # tick's CPU (issue 14). The sensor QoS keeps the last 5, more than arrive in a tick.
-        self._sensors = WaitLoop(self, 'sensors', self._on_loop_failure)
-        self._sensors.add_subscription(self.create_subscription(
+        # The 'control' thread (ros/wait_loop.py) waits on the scans and the control timer: a
+        # scan, then the tick it starts (tick_on_scan), on one wake (a wake costs ~0.2 ms of CPU
+        # here before its callback does anything; a thread for the scans and one for the tick
+        # woke twice per scan, issue 14). Odometry (raw: conversions.odom_from_cdr is a tenth of
+        # the cost of building the message) is polled, every message in order, when a scan or a
+        # tick needs the pose. While a long tick holds the thread, the scans and the odometry
+        # wait in their history (the sensor QoS keeps the last 5) and the watchdog takes them
+        # before it judges them stale (_on_watchdog): a slow tick does not read as a dead sensor.
+        self._control = WaitLoop(self, 'control', self._on_loop_failure)
+        self._scan_pushed = False  # a valid scan came since the last tick (tick_on_scan)
+        self._control.add_subscription(self.create_subscription(
             LaserScan, 'scan', self._on_scan, SENSOR_QOS, callback_group=NOT_EXECUTED,
-            event_callbacks=NO_SUB_EVENTS))
-        self._sensors.add_polled(self.create_subscription(
+            event_callbacks=NO_SUB_EVENTS), then=self._after_scans)
+        self._control.add_polled(self.create_subscription(
             Odometry, 'odom', self._on_odom, SENSOR_QOS, callback_group=NOT_EXECUTED,
             event_callbacks=NO_SUB_EVENTS, raw=True))
         # RViz's volatile goal writer cannot match the latched reader: that is expected, so the
@@ -288,7 +298,8 @@ class NavigatorNode(LifecycleNode):
         # pose_source odom | localization, amcl_pose and initialpose (ros/pose_input.py).
         self._pose_input = PoseInput(self, settings.initial_pose, settings.world_frame,
                                      callback_group=sensor_group)
-        # /fleet/states bypasses the executor (see gnn_rl_nav.ros.fleet_reader).
+        # /fleet/states bypasses the executor: the ticks take it (see
+        # gnn_rl_nav.ros.fleet_reader), its own thread in a flood.
         self._fleet = FleetReader(self, FLEET_TOPIC, settings.robot_name, settings.fleet,
                                   lambda exc: self._bad_message('fleet', exc))
         # cancel / pause / resume and /fleet/stop (ros/operator_controls.py).
@@ -298,14 +309,10 @@ class NavigatorNode(LifecycleNode):
         self._gate.hold('fleet_stop_listen', 'listening for a latched /fleet/stop')
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         tick_clock = self.get_clock() if self._sim_time else steady
-        # The tick: its timer and the scan's guard condition, on the 'tick' thread.
-        self._ticker = WaitLoop(self, 'tick', self._on_loop_failure)
+        # The control timer, on the 'control' thread too.
         self._timer = self.create_timer(settings.period, self._on_timer, clock=tick_clock,
                                         callback_group=NOT_EXECUTED)
-        self._scan_ready = self.create_guard_condition(self._on_scan_ready,
-                                                       callback_group=NOT_EXECUTED)
-        self._ticker.add_timer(self._timer)
-        self._ticker.add_guard_condition(self._scan_ready)
+        self._control.add_timer(self._timer)
         # The watchdog: a thread of its own on the steady clock, outside the executor (it
         # must run when a tick hangs or /clock stops; and 50 executor wakes a second would
         # cost more CPU than the control itself).
@@ -333,8 +340,7 @@ class NavigatorNode(LifecycleNode):
             if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
                 raise self._configure_error or ConfigError('configure failed')
             self.trigger_activate()
-        self._sensors.start()
-        self._ticker.start()
+        self._control.start()
         self._health_loop.start()
 
     def _now(self) -> float:
@@ -475,6 +481,8 @@ class NavigatorNode(LifecycleNode):
             self._progress.progress_m = settings.stuck_progress_m
         self._fleet.set_settings(settings.fleet)
         self._gate.sensor_timeout_s = settings.sensor_timeout_s
+        if settings.sensor_timeout_s < old.sensor_timeout_s:
+            self._watchdog_wake.set()  # its readings may expire before it was to wake
         if settings.allow_shared_cmd_vel != old.allow_shared_cmd_vel:
             self._cmd_peers_at = -math.inf  # the watchdog looks again at once
             self._watchdog_wake.set()
@@ -502,7 +510,9 @@ class NavigatorNode(LifecycleNode):
 
     def _on_scan(self, msg: LaserScan) -> None:
         arrival = self._now()
-        self._sensors.poll()  # the odometry up to now: the scan memory places points with it
+        # the odometry up to now: the scan memory places points with it (and leaves out those
+        # of the neighbours as the last tick heard them: the tick that follows takes the rest)
+        self._control.poll()
         pipe = self._pipe
         if pipe is None:
             return  # unconfigured: the scan's beam count is not known yet
@@ -529,8 +539,7 @@ class NavigatorNode(LifecycleNode):
         else:
             self._gate.release('blind')
         self._gate.mark('scan', taken)
-        if pipe.settings.tick_on_scan:
-            self._scan_ready.trigger()
+        self._scan_pushed = True
 
     def _neighbours_in_odom(self, odom_pose, s: NodeSettings):
         """Return the fleet's neighbours in the odometry frame (for the scan memory), or None."""
@@ -616,8 +625,7 @@ class NavigatorNode(LifecycleNode):
         self._watchdog_wake.set()
         if self._watchdog.is_alive() and self._watchdog is not threading.current_thread():
             self._watchdog.join(timeout=1.0)  # (it may be in a graph query of this node)
-        self._ticker.close()
-        self._sensors.close()
+        self._control.close()
         self._health_loop.close()
         self._fleet.close()
         super().destroy_node()
@@ -628,14 +636,18 @@ class NavigatorNode(LifecycleNode):
             return  # a scan just ran the tick
         self._tick()
 
-    def _on_scan_ready(self) -> None:
-        self._tick()
-        self._timer.reset()
+    def _after_scans(self) -> None:
+        """Tick now (tick_on_scan) when one of the scans this wake took was valid."""
+        pushed, self._scan_pushed = self._scan_pushed, False
+        pipe = self._pipe
+        if pushed and pipe is not None and pipe.settings.tick_on_scan:
+            self._tick()
+            self._timer.reset()
 
     @property
     def running(self) -> bool:
-        """Whether the tick's, the sensors' and the health threads run (a callback raised)."""
-        return self._ticker.alive and self._sensors.alive and self._health_loop.alive
+        """Whether the control and the health threads run (not when a callback raised)."""
+        return self._control.alive and self._health_loop.alive
 
     def _on_loop_failure(self, exc: BaseException) -> None:
         """Stop for good after a tick or sensor callback raised; the program then exits."""
@@ -649,18 +661,25 @@ class NavigatorNode(LifecycleNode):
 
         Moving: until the older of the two readings reaches ``sensor_timeout_s`` (the instant
         :meth:`CommandGate.stale` turns true), so the zero goes out then, not up to a period
-        later. 50 wakes a second cost ~0.4 ms of CPU per tick here (issue 14).
+        later; standing: until the next look at cmd_vel's writers or the end of the fleet-stop
+        listen window. 50 wakes a second cost ~0.4 ms of CPU per tick here (issue 14).
         """
         if self._sim_time:
             return WATCHDOG_PERIOD_S  # the node's clock may jump: poll
+        mono = time.monotonic()
+        wait = WATCHDOG_STANDING_WAIT_S
+        if self._listen_until is not None:  # the fleet-stop listen window
+            left = self._listen_until - mono
+            wait = min(wait, left if left > 0 else WATCHDOG_LISTEN_POLL_S)
+        wait = min(wait, max(self._cmd_peers_at + CMD_PEERS_CHECK_S - mono, 1e-3))
         if not self._gate.moving:
-            return WATCHDOG_MAX_WAIT_S
+            return wait
         now = self._now()
         ages = [self._gate.age('scan', now), self._gate.age('odom', now)]
         if None in ages:
             return WATCHDOG_PERIOD_S
         left = self._gate.sensor_timeout_s - max(ages)
-        return min(max(left, 1e-3), WATCHDOG_MAX_WAIT_S)
+        return min(max(left, 1e-3), WATCHDOG_MAX_WAIT_S, wait)
 
     def _watchdog_loop(self) -> None:
         wait = WATCHDOG_PERIOD_S
@@ -692,6 +711,11 @@ class NavigatorNode(LifecycleNode):
                 self._listen_until = None
                 self._gate.release('fleet_stop_listen')
         now = self._now()
+        if self._gate.moving and self._gate.stale(now):
+            # A long tick holds the control thread: the readings that came meanwhile wait in
+            # their history. Take them (in order, under the loop's lock) before judging.
+            self._control.poll(waited=True)
+            now = self._now()
         if self._gate.watchdog(now):
             reasons = self._gate.holds() + self._gate.stale(now)
             self.get_logger().warning(f'watchdog stop: {"; ".join(reasons)}',
@@ -800,7 +824,9 @@ class NavigatorNode(LifecycleNode):
         t0 = time.perf_counter()
         if self._sim_time:  # a tick that /clock ran: not stalled (the watchdog may not know yet)
             self._check_clock()
-        self._sensors.poll()  # the odometry up to now
+        self._control.poll()  # the odometry up to now
+        self._fleet.poll()  # the neighbours' states up to now
+        self._scan_pushed = False  # this tick uses them
         now = self._now()
         self._last_tick = now
         pipe = self._pipe
@@ -900,10 +926,11 @@ class NavigatorNode(LifecycleNode):
     def _publish_fleet_state(self, s: NodeSettings, stamp, pose, vel) -> None:
         # where the robot says it is: its echo comes back from there (inactive too: a robot
         # carried while inactive must not read its own echo as another robot's, a name clash)
-        self._fleet.set_own_position(pose[:2])
-        self._fleet_pub.publish(conv.fleet_state_to_cdr(
-            s.robot_name, stamp, pose, conv.world_velocity(pose[2], vel[0]), vel[1],
-            s.world_frame))
+        data = conv.fleet_state_to_cdr(s.robot_name, stamp, pose,
+                                       conv.world_velocity(pose[2], vel[0]), vel[1],
+                                       s.world_frame)
+        self._fleet.set_own_position(pose[:2], data)
+        self._fleet_pub.publish(data)
 
     def _neighbours(self, pose, scans, pipe: Pipeline) -> tuple[list, list[str]]:
         """Fleet states the robot uses (nearest first) and the phantoms its scan refutes."""
@@ -949,6 +976,8 @@ class NavigatorNode(LifecycleNode):
             if turn is not None:
                 v, w = 0.0, turn
         self._last_paths = (decision.path_rl[0], decision.path[0])
+        if self._gate.stale(self._now()):  # a long tick: take the readings that came meanwhile
+            self._control.poll(waited=True)  # (before the node's lock: the loop's lock first)
         with self._lock:  # zero if the goal was cancelled or the data expired meanwhile
             if self._goal != goal:
                 v = w = 0.0

@@ -15,10 +15,14 @@ before its callback does anything.
 The entities stay the node's own (same names, QoS and graph as before) but are created in
 :data:`NOT_EXECUTED`, a callback group no executor runs, so only their loop takes them. A loop
 runs its callbacks one at a time, in its own thread: a timer's when it is due, a guard
-condition's after each trigger, a subscription's for every message waiting, in order. A
-callback that raises ends the loop; :attr:`WaitLoop.failure` holds the exception and
-``on_failure`` is told (the navigator stops the robot and its program exits, as it did when an
-exception ended the executor's spin).
+condition's after each trigger, a subscription's for every message waiting, in order, and then
+the subscription's ``then`` once (the navigator's scans: the tick follows the scans it woke for,
+on the same wake). Another thread may take a waited subscription's messages too
+(:meth:`WaitLoop.poll` with ``waited``: the navigator's watchdog, while a long tick holds the
+loop); every take runs under one lock, so each subscription's messages are handled once and in
+order whoever takes them. A callback that raises ends the loop; :attr:`WaitLoop.failure`
+holds the exception and ``on_failure`` is told (the navigator stops the robot and its program
+exits, as it did when an exception ended the executor's spin).
 """
 
 from __future__ import annotations
@@ -39,6 +43,9 @@ JOIN_S = 1.0  # [s] longest wait for a callback in flight when closing
 # messages one poll takes from a polled subscription at most (odometry's history keeps 5: more
 # than this in one poll is a flood, arriving while it runs)
 POLL_MOST = 16
+# messages a wake takes from a waited subscription at most (its history keeps fewer: a flood
+# arriving while it takes them must not hold the loop; the next wait returns at once for the rest)
+MAX_TAKE = 64
 
 
 class NotExecuted(CallbackGroup):
@@ -73,16 +80,25 @@ class WaitLoop:
         self._on_failure = on_failure
         self.failure: BaseException | None = None
         self._subs: list[Subscription] = []
+        self._then: list[Callable[[], None] | None] = []  # per waited subscription
         self._timers: list[Timer] = []
         self._guards: list[GuardCondition] = []
         self._polled: list[Subscription] = []
-        self._poll_lock = threading.Lock()
+        self._poll_lock = threading.RLock()  # a callback may poll (a scan takes the odometry)
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=node.context)  # close() ends the wait
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
-    def add_subscription(self, sub: Subscription) -> None:
+    def add_subscription(self, sub: Subscription,
+                         then: Callable[[], None] | None = None) -> None:
+        """
+        Wait on ``sub``; after a wake's messages of it were handled, call ``then`` (if given).
+
+        ``then`` runs on the loop's thread, outside the take lock, only when the loop itself
+        took at least one message (not for those a :meth:`poll` took).
+        """
         self._subs.append(sub)
+        self._then.append(then)
 
     def add_polled(self, sub: Subscription) -> None:
         """
@@ -93,26 +109,31 @@ class WaitLoop:
         """
         self._polled.append(sub)
 
-    def poll(self, most: int = POLL_MOST) -> int:
+    def poll(self, most: int = POLL_MOST, waited: bool = False) -> int:
         """
         Run the callback of the messages waiting on the polled subscriptions, oldest first.
 
         On the caller's thread; one caller at a time (a lock), so each subscription's messages
         are handled in order whichever thread polls. At most ``most`` a subscription per call:
         a publisher flooding the topic cannot hold the caller (the tick) in the loop; what it
-        leaves waiting the subscription's history depth drops. Returns how many were taken.
+        leaves waiting the subscription's history depth drops. With ``waited``, the
+        subscriptions the loop waits on too (their ``then`` is not called). Returns how many
+        were taken.
         """
-        taken_count = 0
+        subs = self._polled + self._subs if waited else self._polled
         with self._poll_lock:
-            for sub in self._polled:
-                with sub.handle:  # valid while it is used (as an executor holds it)
-                    for _ in range(most):
-                        taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                        if taken is None:
-                            break
-                        sub.callback(taken[0])
-                        taken_count += 1
-        return taken_count
+            return sum(self._take(sub, most) for sub in subs)
+
+    @staticmethod
+    def _take(sub: Subscription, most: int) -> int:
+        """Handle up to ``most`` waiting messages of ``sub`` (the caller holds the lock)."""
+        with sub.handle:  # valid while it is used (as an executor holds it)
+            for count in range(most):
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    return count
+                sub.callback(taken[0])
+        return most
 
     def add_timer(self, timer: Timer) -> None:
         self._timers.append(timer)
@@ -169,7 +190,16 @@ class WaitLoop:
                 wait_set.wait(wait_ns)
                 if self._stop.is_set() or not self._context.ok():
                     return
-                # Only the kinds this loop has (each query builds a list in Python).
+                # Only the kinds this loop has (each query builds a list in Python). Messages
+                # first: a due timer's callback (the tick) then sees the scan that came with it,
+                # and a ``then`` that resets the timer (the tick on a scan) leaves it not due.
+                ready = set(wait_set.get_ready_entities('subscription')) if subs else ()
+                for sub, then in zip(subs, self._then, strict=True):
+                    if sub.handle.pointer in ready:
+                        with self._poll_lock:
+                            taken = self._take(sub, MAX_TAKE)
+                        if taken and then is not None:
+                            then()
                 ready = set(wait_set.get_ready_entities('timer')) if timers else ()
                 for timer in timers:
                     if timer.handle.pointer in ready and timer.handle.is_timer_ready():
@@ -179,9 +209,3 @@ class WaitLoop:
                 for guard in guards:
                     if guard.handle.pointer in ready:
                         guard.callback()
-                ready = set(wait_set.get_ready_entities('subscription')) if subs else ()
-                for sub in subs:
-                    if sub.handle.pointer in ready:
-                        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) \
-                                is not None:
-                            sub.callback(taken[0])
