@@ -184,25 +184,32 @@ def test_a_detour_keeps_to_the_side_it_took_as_more_of_the_wall_comes_into_sight
 
 
 def test_the_single_row_entry_decides_as_the_batched_one():
-    """goal_of's numpy-free shortcut (no stall, nothing remembered) keeps goals()'s state."""
+    """goal_of's shortcut (no stall, no detour; a remembered wall) keeps goals()'s state."""
     settings = DetourSettings(stall_s=1.0)
     one, batched = Detours(1, settings, SPEC), Detours(1, settings, SPEC)
     rng = np.random.default_rng(3)
-    goal, x = (3.0, 0.0), 0.0
-    for k in range(120):
+    goal, x, remembered = (3.0, 0.0), 0.0, 0
+    for k in range(170):
         t = 0.1 * k if k != 80 else 0.5  # the clock goes back once
         if k == 60:
             goal = (3.0, 2.0)  # a new goal
         x = min(x + (0.05 if k < 20 or k > 90 else 0.0), 0.3)  # drives, stalls, drives
         pose = (x, 0.01 * rng.standard_normal(), 0.0)
-        scan = wall_scan(pose, 0.6, -4.0, 1.2)
-        got = one.goal_of(t, pose, scan, goal, [(2.0, 2.0)])
+        # the wall goes at step 120: the detour ends, the memory stays (and is seen through)
+        scan = wall_scan(pose, 0.6, -4.0, 1.2 if k < 120 else -5.0)
+        vel, age = (0.05 * (k % 3), 0.1 * (k % 2)), 0.02 * (k % 4)  # the scan placed at its time
+        got = one.goal_of(t, pose, scan, goal, [(2.0, 2.0)], vel, age)
         want, active = batched.goals(
             np.zeros(1, dtype=np.int64), np.array([t]), np.array([pose]), scan[None],
             np.array([goal]), np.array([[(2.0, 2.0)]]), np.ones((1, 1), dtype=bool),
-            np.zeros((1, 2)), np.zeros(1))
+            np.array([vel]), np.array([age]))
         assert got == ((float(want[0, 0]), float(want[0, 1])), bool(active[0])), k
-        for name in ('goal', 'ref', 't_ref', 'last_t', 'active'):
+        for name in ('goal', 'ref', 't_ref', 'last_t', 'active', 't_scan'):
             np.testing.assert_allclose(getattr(one, name), getattr(batched, name),
                                        rtol=0, atol=1e-12, err_msg=f'{name} at step {k}')
+        assert one.memory.keys() == batched.memory.keys(), k
+        for r, mem in one.memory.items():  # the walls remembered, cell by cell
+            assert np.array_equal(mem.hit, batched.memory[r].hit), k
+            remembered += not one.active[0]
     assert one.detours == batched.detours >= 1
+    assert remembered > 20  # the shortcut took scans into a wall memory

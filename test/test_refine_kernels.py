@@ -361,3 +361,43 @@ def test_repulsion__the_c_kernel_gives_numpys_forces_bit_for_bit():
     with pytest.raises(ValueError, match='shapes'):
         kernels._ckernels.repulsion(path, pts, mask, np.zeros(b + 1, np.float32), None, None,
                                     0.5, 0.02, np.zeros(path.shape, np.float32))
+
+
+# -- the scan's policy bins (core/observation.py adapt_scan, C `bin_scan`) ---------------------
+@needs_c
+def test_adapt_scan__the_c_kernel_gives_numpys_beams_bit_for_bit():
+    from gnn_rl_nav.core.observation import adapt_scan, ObservationSpec
+
+    rng = np.random.default_rng(47)
+    specs = [ObservationSpec(), ObservationSpec(beams=90, range_min=0.05, range_max=3.5)]
+    mounts = [(0.0, 0.0, 0.0), (-0.032, 0.0, 0.0), (-0.064, 0.01, 0.3)]
+    for case in range(600):
+        spec = specs[case % 2]
+        size = int(rng.choice([1, 7, 90, 181, 228, 360, 720, 1147]))  # coarse to fine sensors
+        inc = (-1.0 if case % 5 == 0 else 1.0) * 2.0 * np.pi / size
+        angle_min = float(rng.uniform(-np.pi, np.pi)) if case % 3 else 0.0
+        r = rng.uniform(0.0, 5.0, size)
+        odd = rng.random(size)
+        r[odd < 0.1] = 0.0  # LDS-01's no-return
+        r[(odd >= 0.1) & (odd < 0.15)] = np.nan  # LDS-02's
+        r[(odd >= 0.15) & (odd < 0.2)] = np.inf  # Gazebo's, RPLIDAR's
+        r[(odd >= 0.2) & (odd < 0.25)] = spec.range_max  # on the clip
+        if case % 7 == 0:
+            r[rng.random(size) < 0.5] = 0.11  # below range_min: no return
+        ranges = r.astype(np.float32) if case % 2 else r
+        mount = mounts[case % 3]
+        args = (ranges, angle_min, inc, 0.12, 3.5 if case % 4 else 8.0, spec)
+        got = adapt_scan(*args, mount=mount)
+        want = adapt_scan(*args, mount=mount, kernel='numpy')
+        assert got.dtype == want.dtype == np.float32 and got.shape == (spec.beams,)
+        assert np.array_equal(got, want), (case, size, mount)
+    bad = np.full(360, 1.0)
+    bad[[3, 9]] = -0.5
+    for kernel in ('auto', 'numpy'):
+        with pytest.raises(ValueError, match='2 negative ranges'):
+            adapt_scan(bad, 0.0, 2 * np.pi / 360, 0.12, 3.5, kernel=kernel)
+    with pytest.raises(ValueError, match='kernel'):
+        adapt_scan(bad, 0.0, 2 * np.pi / 360, 0.12, 3.5, kernel='c')
+    with pytest.raises(ValueError, match='outside'):
+        kernels._ckernels.bin_scan(np.ones(3), np.array([0, 1, 180]), np.zeros(180, np.float32),
+                                   0.1, 3.5, 0.1, 3.5, True)

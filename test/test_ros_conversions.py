@@ -213,6 +213,45 @@ def test_odom_from_cdr__reads_what_odom_to_pose_twist_reads():
         conv.odom_from_cdr(b'\x00\x01\x00\x00\x01')
 
 
+def test_scan_from_cdr__reads_what_the_message_holds_and_the_same_beams():
+    import random
+
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = random.Random(2)
+    for _ in range(60):
+        n = rng.choice([0, 1, 90, 228, 360, 720])
+        msg = LaserScan()
+        msg.header.stamp = Time(sec=rng.randint(0, 2**31 - 1), nanosec=rng.randint(0, 999_999_999))
+        msg.header.frame_id = 'base_scan'[:rng.randint(0, 9)]  # every alignment of what follows
+        msg.angle_min = rng.uniform(-math.pi, math.pi)
+        msg.angle_increment = (2.0 * math.pi / max(n, 1)) * rng.choice([1.0, -1.0])
+        msg.angle_max = msg.angle_min + msg.angle_increment * max(n - 1, 0)
+        msg.time_increment, msg.scan_time = 1e-4, 0.2
+        msg.range_min, msg.range_max = 0.12, rng.choice([3.5, 8.0, 12.0])
+        msg.ranges = [rng.choice([0.0, math.nan, math.inf, rng.uniform(0.0, 9.0)])
+                      for _ in range(n)]
+        msg.intensities = [rng.uniform(0, 100) for _ in range(rng.choice([0, n]))]
+        data = serialize_message(msg)
+        raw, msg = conv.scan_from_cdr(data), deserialize_message(data, LaserScan)  # rclpy's
+        assert (raw.stamp.sec, raw.stamp.nanosec) == (msg.header.stamp.sec,
+                                                      msg.header.stamp.nanosec)
+        assert (raw.angle_min, raw.angle_max, raw.angle_increment, raw.range_min,
+                raw.range_max) == (msg.angle_min, msg.angle_max, msg.angle_increment,
+                                   msg.range_min, msg.range_max)
+        assert raw.ranges.dtype == np.float32 and raw.ranges.shape == (n,)
+        assert np.array_equal(raw.ranges, np.asarray(msg.ranges, dtype=np.float32),
+                              equal_nan=True)
+        if n:
+            for mount in ((0.0, 0.0, 0.0), (-0.032, 0.0, 0.0)):
+                assert np.array_equal(conv.scan_to_beams(raw, SPEC, mount),
+                                      conv.scan_to_beams(msg, SPEC, mount))
+    whole = serialize_message(lds01([1.0] * 360))
+    for bad in (b'', b'\x00\x01\x00\x00\x01', whole[:-5], whole[:60], b'\x07\x07' + whole[2:]):
+        with pytest.raises(ValueError, match='scan'):
+            conv.scan_from_cdr(bad)
+
+
 def test_fleet_state_to_cdr__is_the_serialized_fleet_state_to_msg():
     import random
 

@@ -396,8 +396,10 @@ class Detours:
             ``vel`` own (v [m/s], w [rad/s]); ``scan_age`` [s] of the scan at ``now``.
         :return: ((x, y) world goal for the policy, detouring).
         """
-        # The common case without numpy (~0.2 ms of a Pi tick saved): the same goal, not
-        # stalled, nothing remembered. The same bookkeeping as goals(), which repeats it
+        # The common case without goals()'s batched bookkeeping (~0.2 ms of a Pi tick saved;
+        # ~0.25 ms of this machine's cold tick where the row remembers a wall, issue 14): the
+        # same goal, not stalled, not detouring; a row that remembers walls only takes the new
+        # scan in, as goals() would. The same bookkeeping as goals(), which repeats it
         # harmlessly (same now, same goal) when the row needs the full path.
         s = self.settings
         gx, gy = float(goal[0]), float(goal[1])
@@ -407,8 +409,12 @@ class Detours:
             dist = math.sqrt((gx - pose[0]) ** 2 + (gy - pose[1]) ** 2)
             if dist < self.ref[0] - s.progress_m:
                 self.ref[0], self.t_ref[0] = dist, now
-            if not self.active[0] and not now - self.t_ref[0] > s.stall_s \
-                    and 0 not in self.memory:
+            if not self.active[0] and not now - self.t_ref[0] > s.stall_s:
+                mem = self.memory.get(0)
+                if mem is not None:
+                    self._remember(0, mem, now, np.asarray(pose, dtype=np.float64)[:3], scan,
+                                   np.asarray(others, dtype=np.float64).reshape(-1, 2),
+                                   np.asarray(vel, dtype=np.float64)[:2], float(scan_age))
                 return (gx, gy), False
         pts = np.asarray(others, dtype=np.float64).reshape(1, -1, 2)
         target, active = self.goals(
@@ -423,25 +429,12 @@ class Detours:
              others: np.ndarray, stalled: bool, dist: float, vel: np.ndarray, age: float
              ) -> np.ndarray:
         """Remember the scan; start, continue or end row r's detour; its goal for the policy."""
-        s, spec = self.settings, self.spec
+        s = self.settings
         pos = pose[:2]
         mem = self.memory.get(r)
         if mem is None:
             mem = self.memory[r] = WallMemory(s, pos, goal)
-        t_scan = now - age
-        if t_scan > self.t_scan[r] + 1e-6:  # a scan not remembered yet, at the pose of its time
-            self.t_scan[r] = t_scan
-            yaw = pose[2] - vel[1] * age
-            mid = (pose[2] + yaw) / 2.0
-            at = pos - vel[0] * age * np.array([math.cos(mid), math.sin(mid)])
-            scan = np.asarray(scan, dtype=np.float64)
-            hit = (scan >= spec.range_min) & (scan < spec.range_max - NO_RETURN_EPS)
-            c, sn = math.cos(yaw), math.sin(yaw)
-            lc = c * self._cos - sn * self._sin
-            ls = sn * self._cos + c * self._sin
-            pts = at + np.stack((scan * lc, scan * ls), -1)[hit]
-            mem.add(now, pts, np.asarray(others, dtype=np.float64).reshape(-1, 2))
-            mem.clear_seen_through(now, at, yaw, scan, spec)
+        self._remember(r, mem, now, pose, scan, others, vel, age)
         if not (stalled or self.active[r]):
             return goal
         occupied = mem.occupied(now)
@@ -468,6 +461,26 @@ class Detours:
             self.paths[r] = path
             self.along[r] = 0.0
         return self._carrot(r, self.paths[r], pos)
+
+    def _remember(self, r: int, mem: WallMemory, now: float, pose: np.ndarray, scan: np.ndarray,
+                  others: np.ndarray, vel: np.ndarray, age: float) -> None:
+        """Take row r's scan into its wall memory once, at the pose of the scan's time."""
+        spec = self.spec
+        t_scan = now - age
+        if not t_scan > self.t_scan[r] + 1e-6:
+            return  # remembered already
+        self.t_scan[r] = t_scan
+        yaw = pose[2] - vel[1] * age
+        mid = (pose[2] + yaw) / 2.0
+        at = pose[:2] - vel[0] * age * np.array([math.cos(mid), math.sin(mid)])
+        scan = np.asarray(scan, dtype=np.float64)
+        hit = (scan >= spec.range_min) & (scan < spec.range_max - NO_RETURN_EPS)
+        c, sn = math.cos(yaw), math.sin(yaw)
+        lc = c * self._cos - sn * self._sin
+        ls = sn * self._cos + c * self._sin
+        pts = at + np.stack((scan * lc, scan * ls), -1)[hit]
+        mem.add(now, pts, np.asarray(others, dtype=np.float64).reshape(-1, 2))
+        mem.clear_seen_through(now, at, yaw, scan, spec)
 
     def _remaining(self, r: int, path: np.ndarray, pos: np.ndarray) -> float:
         """[m] what is left of ``path`` from the robot's place on it."""

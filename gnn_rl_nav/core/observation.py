@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gnn_rl_nav.core.refine.kernels import _ckernels  # None where the extension was not built
+
 if TYPE_CHECKING:  # the tensor builders import torch when called (see the module docstring)
     import torch
 
@@ -77,6 +79,7 @@ def adapt_scan(
     spec: ObservationSpec = ObservationSpec(),
     angle_max: float | None = None,
     mount: tuple[float, float, float] = NO_MOUNT,
+    kernel: str = 'auto',
 ) -> np.ndarray:
     """
     Resample a LaserScan-like reading into the policy's beams.
@@ -101,6 +104,10 @@ def adapt_scan(
         return is moved there first (its point in the base frame, then its range and angle from
         the centre, Turtlebot3 burger ``(-0.032, 0, 0)``); a no-return keeps its beam's
         direction. ``(0, 0, 0)``: the scan is taken at the centre (the simulator's).
+    :param kernel: ``auto``: the binning (and, without a mount, the judging of the readings) in
+        one call of the C kernels where they are built (``bin_scan`` in
+        ``core/refine/_ckernels.c``, the same values bit for bit; issue 14: numpy's ~15 calls
+        cost ~0.3 ms a scan on a robot's cold caches), ``numpy`` always here.
     :return: (spec.beams,) float32 ranges [m].
     :raises ValueError: empty scan, non-finite or zero angle increment, bad sensor limits,
         negative readings, or a length that does not match the angles.
@@ -122,6 +129,20 @@ def adapt_scan(
                 f'{expected:.0f} readings from angle_min={angle_min:.4f}, '
                 f'angle_max={angle_max:.4f}, angle_increment={angle_increment:.6f})'
             )
+    if kernel not in ('auto', 'numpy'):
+        raise ValueError(f"kernel must be 'auto' or 'numpy', got {kernel!r}")
+    fast = _ckernels is not None and kernel == 'auto'
+    plain = tuple(mount) == NO_MOUNT
+    if fast and plain:
+        out32 = np.empty(spec.beams, dtype=np.float32)
+        negatives = _ckernels.bin_scan(
+            np.ascontiguousarray(r), _policy_bins(r.size, float(angle_min), float(angle_increment),
+                                                  spec.beams),
+            out32, float(range_min), float(range_max), float(spec.range_min),
+            float(spec.range_max), True)
+        if negatives:
+            raise ValueError(f'scan has {negatives} negative ranges')
+        return out32
     with np.errstate(invalid='ignore'):
         if np.any(r < 0):
             raise ValueError(f'scan has {int(np.sum(r < 0))} negative ranges')
@@ -132,12 +153,18 @@ def adapt_scan(
             & (r <= range_max)
             & (r >= spec.range_min)
         )
-    if tuple(mount) == NO_MOUNT:
+    if plain:
         reading = np.where(valid, np.minimum(r, spec.range_max), spec.range_max)
         idx = _policy_bins(r.size, float(angle_min), float(angle_increment), spec.beams)
     else:
         reading, idx = _from_mount(r, valid, float(angle_min), float(angle_increment),
                                    check_mount(mount), spec)
+    if fast:  # (the readings judged above: the C kernels bin them)
+        out32 = np.empty(spec.beams, dtype=np.float32)
+        _ckernels.bin_scan(np.ascontiguousarray(reading, dtype=np.float64),
+                           np.ascontiguousarray(idx, dtype=np.int64), out32, 0.0, 0.0, 0.0,
+                           0.0, False)
+        return out32
     out = np.full(spec.beams, np.inf)
     np.minimum.at(out, idx, reading)
     covered = np.isfinite(out)

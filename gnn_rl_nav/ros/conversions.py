@@ -52,7 +52,19 @@ def stamp_to_sec(stamp: Time) -> float:
 
 
 # -- scans -----------------------------------------------------------------------------------
-def scan_to_beams(msg: LaserScan, spec: ObservationSpec,
+class RawScan(NamedTuple):
+    """The fields of a ``sensor_msgs/LaserScan`` the navigator reads (:func:`scan_from_cdr`)."""
+
+    stamp: Time  # header stamp
+    angle_min: float  # [rad]
+    angle_max: float  # [rad]
+    angle_increment: float  # [rad]
+    range_min: float  # [m]
+    range_max: float  # [m]
+    ranges: np.ndarray  # (n,) float32 [m], a read-only view of the buffer
+
+
+def scan_to_beams(msg: LaserScan | RawScan, spec: ObservationSpec,
                   mount: tuple[float, float, float] = NO_MOUNT) -> np.ndarray:
     """
     Resample a LaserScan (LDS-01/02, RPLIDAR, Gazebo) to the policy's (spec.beams,) ranges [m].
@@ -344,6 +356,36 @@ def _odometry_from_cdr(data: bytes, what: str) -> tuple:
     except (struct.error, UnicodeDecodeError) as exc:
         raise ValueError(f'{what}: unreadable buffer ({exc})') from None
     return sec, nanosec, child, px, py, qx, qy, qz, qw, vx, vy, wz
+
+
+def scan_from_cdr(data: bytes) -> RawScan:
+    """
+    Read a serialized ``sensor_msgs/LaserScan`` without building the message object.
+
+    The navigator takes its scans raw (issue 14): rclpy's message (its ranges and intensities
+    copied into Python arrays) cost ~0.3 ms a scan on the robot's cold caches, this a tenth.
+    The same fields as the message and the same refusals: a truncated or non-CDR buffer is a
+    ``ValueError`` (the intensities are checked to fit, not read).
+    """
+    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
+        raise ValueError('scan: not a CDR buffer')
+    end = '<' if data[:2] == _CDR_LE else '>'
+    body = memoryview(data)[4:]
+    try:
+        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
+        off = 12 + n_frame
+        off += -off % 4
+        a_min, a_max, a_inc, _t_inc, _scan_time, r_min, r_max, n = struct.unpack_from(
+            end + '7fI', body, off)
+        off += 32
+        ranges = np.frombuffer(body, dtype=end + 'f4', count=n, offset=off)
+        off += 4 * n
+        (n_int,) = struct.unpack_from(end + 'I', body, off)
+        if off + 4 + 4 * n_int > len(body):
+            raise struct.error(f'{n_int} intensities past the end of the buffer')
+    except (struct.error, ValueError) as exc:
+        raise ValueError(f'scan: unreadable buffer ({exc})') from None
+    return RawScan(Time(sec=sec, nanosec=nanosec), a_min, a_max, a_inc, r_min, r_max, ranges)
 
 
 def fleet_state_from_cdr(data: bytes) -> FleetState:

@@ -276,16 +276,17 @@ class NavigatorNode(LifecycleNode):
         # The 'control' thread (ros/wait_loop.py) waits on the scans and the control timer: a
         # scan, then the tick it starts (tick_on_scan), on one wake (a wake costs ~0.2 ms of CPU
         # here before its callback does anything; a thread for the scans and one for the tick
-        # woke twice per scan, issue 14). Odometry (raw: conversions.odom_from_cdr is a tenth of
-        # the cost of building the message) is polled, every message in order, when a scan or a
-        # tick needs the pose. While a long tick holds the thread, the scans and the odometry
-        # wait in their history (the sensor QoS keeps the last 5) and the watchdog takes them
-        # before it judges them stale (_on_watchdog): a slow tick does not read as a dead sensor.
+        # woke twice per scan, issue 14). Scans and odometry come raw (conversions.scan_from_cdr
+        # and odom_from_cdr cost a tenth of building the messages); odometry is polled, every
+        # message in order, when a scan or a tick needs the pose. While a long tick holds the
+        # thread, the scans and the odometry wait in their history (the sensor QoS keeps the
+        # last 5) and the watchdog takes them before it judges them stale (_on_watchdog): a slow
+        # tick does not read as a dead sensor.
         self._control = WaitLoop(self, 'control', self._on_loop_failure)
         self._scan_pushed = False  # a valid scan came since the last tick (tick_on_scan)
         self._control.add_subscription(self.create_subscription(
             LaserScan, 'scan', self._on_scan, SENSOR_QOS, callback_group=NOT_EXECUTED,
-            event_callbacks=NO_SUB_EVENTS), then=self._after_scans)
+            event_callbacks=NO_SUB_EVENTS, raw=True), then=self._after_scans)
         self._control.add_polled(self.create_subscription(
             Odometry, 'odom', self._on_odom, SENSOR_QOS, callback_group=NOT_EXECUTED,
             event_callbacks=NO_SUB_EVENTS, raw=True))
@@ -508,7 +509,8 @@ class NavigatorNode(LifecycleNode):
         # (under sim time the ROS clock reads 0 until the first /clock)
         return reading_time(arrival, ros_now, stamp, clock_started=ros_now > 0.0)
 
-    def _on_scan(self, msg: LaserScan) -> None:
+    def _on_scan(self, data: bytes) -> None:
+        """Take one serialized ``sensor_msgs/LaserScan`` (the subscription is raw)."""
         arrival = self._now()
         # the odometry up to now: the scan memory places points with it (and leaves out those
         # of the neighbours as the last tick heard them: the tick that follows takes the rest)
@@ -517,6 +519,7 @@ class NavigatorNode(LifecycleNode):
         if pipe is None:
             return  # unconfigured: the scan's beam count is not known yet
         try:
+            msg = conv.scan_from_cdr(data)
             beams = conv.scan_to_beams(msg, pipe.spec, pipe.settings.scan_mount)
         except ValueError as exc:
             with self._lock:
@@ -525,7 +528,7 @@ class NavigatorNode(LifecycleNode):
             self._gate.invalidate('scan')
             self._bad_message('scan', exc)
             return
-        taken = self._reading_time(arrival, conv.stamp_to_sec(msg.header.stamp))
+        taken = self._reading_time(arrival, conv.stamp_to_sec(msg.stamp))
         with self._lock:
             if self._scans is None or self._memory is None:
                 return  # cleaned up meanwhile
@@ -533,7 +536,7 @@ class NavigatorNode(LifecycleNode):
             others = self._neighbours_in_odom(odom_pose, pipe.settings)
             check = self._memory.observe(beams, odom_pose, taken, others)
             self._scans.push(beams)
-            self._scan_stamp = conv.stamp_to_sec(msg.header.stamp)
+            self._scan_stamp = conv.stamp_to_sec(msg.stamp)
         if check.fault:
             self._gate.hold('blind', check.reason)
         else:

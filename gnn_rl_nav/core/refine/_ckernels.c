@@ -773,7 +773,101 @@ done:
     return ret;
 }
 
+/* -- the scan's policy bins (core.observation.adapt_scan), float64 in, float32 out ------------ */
+
+PyDoc_STRVAR(bin_scan_doc,
+"bin_scan(values, idx, out, range_min, range_max, spec_min, spec_max, plain) -> negatives\n\n"
+"adapt_scan's binning: each reading into its policy bin idx (n,) int64, a bin keeps the\n"
+"shortest, a bin no reading fell in copies the nearest bin that has one (circularly, the\n"
+"lower bin of two as near), out (beams,) float32. plain: values (n,) float64 are the raw\n"
+"ranges, judged as adapt_scan does without a mount (a valid reading is finite, > 0, within\n"
+"[range_min, range_max] and >= spec_min; it is clipped to spec_max, the rest read spec_max);\n"
+"returns the count of negative ranges (then out is not written). Not plain: values are the\n"
+"readings already; returns 0.");
+
+static PyObject *py_bin_scan(PyObject *self, PyObject *args)
+{
+    PyObject *ovals, *oidx, *oout;
+    double range_min, range_max, spec_min, spec_max;
+    int plain;
+    Buf va = {0}, ix = {0}, ou = {0};
+    PyObject *ret = NULL;
+    double *bins = NULL;
+    if (!PyArg_ParseTuple(args, "OOOddddp", &ovals, &oidx, &oout, &range_min, &range_max,
+                          &spec_min, &spec_max, &plain))
+        return NULL;
+    if (take(ovals, &va, 1, 0, 0, "values") < 0 || take(oidx, &ix, 1, 0, 1, "idx") < 0
+        || take32(oout, &ou, 1, 1, 0, "out") < 0)
+        goto done;
+    {
+        Py_ssize_t n = va.view.shape[0], beams = ou.view.shape[0], negatives = 0;
+        const double *v = va.view.buf;
+        const int64_t *idx = ix.view.buf;
+        float *out = ou.view.buf;
+        if (ix.view.shape[0] != n || n < 1 || beams < 1) {
+            PyErr_SetString(PyExc_ValueError, "bin_scan: values and idx must be (n,), n >= 1; "
+                            "out (beams,), beams >= 1");
+            goto done;
+        }
+        for (Py_ssize_t i = 0; i < n; i++) {
+            if (idx[i] < 0 || idx[i] >= beams) {
+                PyErr_SetString(PyExc_ValueError, "bin_scan: a bin index outside [0, beams)");
+                goto done;
+            }
+            if (plain && v[i] < 0.0)
+                negatives++;
+        }
+        if (negatives) {
+            ret = PyLong_FromSsize_t(negatives);
+            goto done;
+        }
+        bins = PyMem_Malloc((size_t)beams * sizeof(double));
+        if (bins == NULL) {
+            PyErr_NoMemory();
+            goto done;
+        }
+        for (Py_ssize_t k = 0; k < beams; k++)
+            bins[k] = INFINITY;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double r = v[i];
+            if (plain) {
+                int valid = isfinite(r) && r > 0.0 && r >= range_min && r <= range_max
+                            && r >= spec_min;
+                r = valid ? (r <= spec_max ? r : spec_max) : spec_max;
+            }
+            if (r < bins[idx[i]])  /* np.minimum.at (no NaN reaches it) */
+                bins[idx[i]] = r;
+        }
+        for (Py_ssize_t k = 0; k < beams; k++) {
+            Py_ssize_t best = -1, best_gap = 0;
+            if (isfinite(bins[k])) {
+                out[k] = (float)bins[k];
+                continue;
+            }
+            for (Py_ssize_t j = 0; j < beams; j++) {  /* the first nearest, as np.argmin */
+                Py_ssize_t gap = k > j ? k - j : j - k;
+                if (!isfinite(bins[j]))
+                    continue;
+                gap = gap < beams - gap ? gap : beams - gap;
+                if (best < 0 || gap < best_gap) {
+                    best = j;
+                    best_gap = gap;
+                }
+            }
+            out[k] = (float)bins[best];  /* (a reading fell somewhere: n >= 1) */
+        }
+        ret = PyLong_FromLong(0);
+    }
+done:
+    PyMem_Free(bins);
+    release(&va);
+    release(&ix);
+    release(&ou);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"bin_scan", py_bin_scan, METH_VARARGS, bin_scan_doc},
     {"repulsion", py_repulsion, METH_VARARGS, repulsion_doc},
     {"pursue", py_pursue, METH_VARARGS, pursue_doc},
     {"min_slack", py_min_slack, METH_VARARGS, min_slack_doc},
@@ -787,7 +881,8 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_ckernels",
     "The robot's inner loops in C (the sqp refinement's, kernels.py; the follower's "
-    "pursued point and the APF's repulsion, runtime.py): numpy's values, bit for bit.", -1,
+    "pursued point and the APF's repulsion, runtime.py; the scan's policy bins, "
+    "observation.py): numpy's values, bit for bit.", -1,
     methods, NULL, NULL, NULL, NULL,
 };
 
