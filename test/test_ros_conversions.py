@@ -252,6 +252,26 @@ def test_scan_from_cdr__reads_what_the_message_holds_and_the_same_beams():
             conv.scan_from_cdr(bad)
 
 
+def test_cdr_readers__take_an_xcdr2_buffer_as_rclpy_does_and_name_one_it_cannot_read():
+    from rclpy.serialization import serialize_message
+
+    scan = lds01([0.5 + 0.01 * k for k in range(360)])
+    scan.header.stamp = Time(sec=12, nanosec=34)
+    odom_msg = odom(1.5, -2.0, 0.7, 0.2, 0.1)
+    odom_msg.header.frame_id, odom_msg.child_frame_id = 'odom', 'tb30'  # XCDR1's layout too
+    for msg, read in ((scan, conv.scan_from_cdr), (odom_msg, conv.odom_from_cdr),
+                      (odom_msg, conv.fleet_state_from_cdr)):
+        plain = serialize_message(msg)
+        want, got = read(plain), read(b'\x00\x07' + plain[2:])  # XCDR2, little endian
+        if read is conv.scan_from_cdr:
+            assert got.stamp == want.stamp and got.angle_increment == want.angle_increment
+            assert np.array_equal(got.ranges, want.ranges)
+        else:
+            assert got == want
+        with pytest.raises(ValueError, match='encapsulation 0x0006'):
+            read(b'\x00\x06' + plain[2:])  # big endian XCDR2 of little-endian bytes
+
+
 def test_fleet_state_to_cdr__is_the_serialized_fleet_state_to_msg():
     import random
 

@@ -336,10 +336,32 @@ _CDR_LE = b'\x00\x01'  # encapsulation: plain CDR, little endian (what Fast DDS 
 _CDR_BE = b'\x00\x00'
 
 
+def _deserialized(data: bytes, msg_type, what: str):
+    """
+    Read a buffer in an encapsulation the raw readers do not parse with rclpy's deserializer.
+
+    Jazzy's middlewares write plain CDR (XCDR1), which the readers below parse; a writer on
+    XCDR2 (another DDS, or one configured so) is read as rclpy would read it rather than
+    refused: the robot would otherwise hold for want of a scan it can take.
+    """
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(bytes(data), msg_type)
+    except Exception as exc:  # noqa: BLE001 - rclpy's RMWError, or a buffer it cannot take
+        raise ValueError(f'{what}: not a CDR buffer (encapsulation 0x{bytes(data[:2]).hex()}, '
+                         f'{type(exc).__name__})') from None
+
+
 def _odometry_from_cdr(data: bytes, what: str) -> tuple:
     """Return (sec, nanosec, child_frame_id, x, y, qx, qy, qz, qw, vx, vy, wz) of an Odometry."""
-    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
+    if len(data) < 4:
         raise ValueError(f'{what}: not a CDR buffer')
+    if data[:2] not in (_CDR_LE, _CDR_BE):
+        msg = _deserialized(data, Odometry, what)
+        p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+        return (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.child_frame_id, p.x, p.y,
+                q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.angular.z)
     end = '<' if data[:2] == _CDR_LE else '>'
     body = memoryview(data)[4:]
     try:
@@ -365,10 +387,15 @@ def scan_from_cdr(data: bytes) -> RawScan:
     The navigator takes its scans raw (issue 14): rclpy's message (its ranges and intensities
     copied into Python arrays) cost ~0.3 ms a scan on the robot's cold caches, this a tenth.
     The same fields as the message and the same refusals: a truncated or non-CDR buffer is a
-    ``ValueError`` (the intensities are checked to fit, not read).
+    ``ValueError`` (the intensities are checked to fit, not read). A buffer in another
+    encapsulation than plain CDR (XCDR2) goes through rclpy's deserializer (:func:`_deserialized`).
     """
-    if len(data) < 4 or data[:2] not in (_CDR_LE, _CDR_BE):
+    if len(data) < 4:
         raise ValueError('scan: not a CDR buffer')
+    if data[:2] not in (_CDR_LE, _CDR_BE):
+        msg = _deserialized(data, LaserScan, 'scan')
+        return RawScan(msg.header.stamp, msg.angle_min, msg.angle_max, msg.angle_increment,
+                       msg.range_min, msg.range_max, np.asarray(msg.ranges, dtype=np.float32))
     end = '<' if data[:2] == _CDR_LE else '>'
     body = memoryview(data)[4:]
     try:
