@@ -401,3 +401,34 @@ def test_adapt_scan__the_c_kernel_gives_numpys_beams_bit_for_bit():
     with pytest.raises(ValueError, match='outside'):
         kernels._ckernels.bin_scan(np.ones(3), np.array([0, 1, 180]), np.zeros(180, np.float32),
                                    0.1, 3.5, 0.1, 3.5, True)
+
+
+# -- the APF's obstacle velocities (core/runtime.py, C `obstacle_velocities`) ------------------
+@needs_c
+def test_obstacle_velocities__the_c_kernel_gives_numpys_velocities_bit_for_bit():
+    from gnn_rl_nav.core import runtime
+
+    rng = np.random.default_rng(53)
+    for case in range(800):
+        b, s, k = int(rng.integers(1, 4)), int(rng.integers(0, 200)), int(rng.integers(0, 8))
+        pts = rng.uniform(-3.0, 3.0, (b, s + k, 2)).astype(np.float32)
+        nbr = np.concatenate((rng.uniform(-3.0, 3.0, (b, k, 2)),
+                              rng.normal(0.0, 0.3, (b, k, 2))), -1).astype(np.float32)
+        if k and s and case % 3 == 0:  # returns on the neighbours' bodies, ties between two
+            pts[:, :min(s, 40)] = nbr[:, :1, :2] + rng.uniform(-0.2, 0.2, (b, min(s, 40), 2))
+            if k > 1:
+                nbr[:, 1, :2] = nbr[:, 0, :2]
+        if k and case % 5 == 0:
+            nbr[:, 0, 2:] = [3.0, -4.0]  # over the speed cap
+        pts[:, s:] = nbr[..., :2]
+        mask = rng.random((b, s + k)) < 0.9
+        nbr_mask = rng.random((b, k)) < (0.0 if case % 11 == 0 else 0.7)
+        radius = float(rng.uniform(0.05, 0.3))
+        got = runtime.obstacle_velocities(pts, mask, nbr, nbr_mask, radius)
+        want = runtime.obstacle_velocities(pts, mask, nbr, nbr_mask, radius, kernel='numpy')
+        assert got.dtype == want.dtype == np.float32 and got.shape == want.shape
+        assert np.array_equal(got, want), (case, np.abs(got - want).max())
+    with pytest.raises(ValueError, match='shapes'):
+        kernels._ckernels.obstacle_velocities(pts, mask, nbr, nbr_mask[:, :0] if k else
+                                              np.ones((b, 1), bool), 0.3, 0.2,
+                                              np.zeros(pts.shape, np.float32))

@@ -240,8 +240,23 @@ def repulsion(path: np.ndarray, points: np.ndarray, mask: np.ndarray, k_rep: np.
 
 
 def obstacle_velocities(points: np.ndarray, mask: np.ndarray, nbr: np.ndarray,
-                        nbr_mask: np.ndarray, radius: float) -> np.ndarray:
-    """Return (B, S + K, 2) obstacle velocities [m/s], as :func:`core.apf.obstacle_velocities`."""
+                        nbr_mask: np.ndarray, radius: float, kernel: str = 'auto') -> np.ndarray:
+    """
+    Return (B, S + K, 2) obstacle velocities [m/s], as :func:`core.apf.obstacle_velocities`.
+
+    ``kernel``: ``auto`` runs float32 rows in one call of the C kernels where they are built
+    (``obstacle_velocities`` in ``core/refine/_ckernels.c``: numpy's values bit for bit; the
+    numpy form's (B, S, K) distances cost ~0.1 ms a tick in a fleet of ten, issue 14),
+    ``numpy`` always here.
+    """
+    if kernel == 'auto' and _ckernels is not None and points.dtype == nbr.dtype == np.float32 \
+            and mask.dtype == nbr_mask.dtype == np.bool_ and points.ndim == 3 \
+            and nbr.shape[1] <= points.shape[1]:
+        out = np.empty(points.shape, dtype=np.float32)
+        _ckernels.obstacle_velocities(
+            np.ascontiguousarray(points), np.ascontiguousarray(mask), np.ascontiguousarray(nbr),
+            np.ascontiguousarray(nbr_mask), PREDICT_MAX_SPEED, radius + BODY_TOLERANCE, out)
+        return out
     k = nbr.shape[1]
     s = points.shape[1] - k
     vel = nbr[..., 2:4]

@@ -866,7 +866,96 @@ done:
     return ret;
 }
 
+/* -- the APF's obstacle velocities (core.runtime.obstacle_velocities), float32 --------------- */
+
+PyDoc_STRVAR(obstacle_velocities_doc,
+"obstacle_velocities(points, mask, nbr, nbr_mask, max_speed, body, out)\n\n"
+"runtime.obstacle_velocities per row: each neighbour's velocity (nbr[..., 2:4]) capped at\n"
+"max_speed (zero where nbr_mask is off), and each scan point (the first S = M - K of points)\n"
+"moving with its nearest neighbour (the first of two as near) where that one is within body\n"
+"of it and the point is masked, else still. points (B, M, 2), nbr (B, K, 4), out (B, M, 2)\n"
+"float32; mask (B, M), nbr_mask (B, K) bool; max_speed, body [m/s], [m] as float32.");
+
+static PyObject *py_obstacle_velocities(PyObject *self, PyObject *args)
+{
+    PyObject *opts, *omask, *onbr, *onmask, *oout;
+    double max_speed, body;
+    Buf pt = {0}, mk = {0}, nb = {0}, nm = {0}, ou = {0};
+    PyObject *ret = NULL;
+    if (!PyArg_ParseTuple(args, "OOOOddO", &opts, &omask, &onbr, &onmask, &max_speed, &body,
+                          &oout))
+        return NULL;
+    if (take32(opts, &pt, 3, 0, 0, "points") < 0 || take32(omask, &mk, 2, 0, 1, "mask") < 0
+        || take32(onbr, &nb, 3, 0, 0, "nbr") < 0 || take32(onmask, &nm, 2, 0, 1, "nbr_mask") < 0
+        || take32(oout, &ou, 3, 1, 0, "out") < 0)
+        goto done;
+    {
+        Py_ssize_t b = pt.view.shape[0], m = pt.view.shape[1], k = nb.view.shape[1];
+        if (pt.view.shape[2] != 2 || mk.view.shape[0] != b || mk.view.shape[1] != m
+            || nb.view.shape[0] != b || nb.view.shape[2] != 4 || nm.view.shape[0] != b
+            || nm.view.shape[1] != k || k > m || ou.view.shape[0] != b || ou.view.shape[1] != m
+            || ou.view.shape[2] != 2) {
+            PyErr_SetString(PyExc_ValueError, "obstacle_velocities: shapes do not match "
+                            "(points (B, M, 2), mask (B, M), nbr (B, K, 4), nbr_mask (B, K), "
+                            "K <= M, out (B, M, 2))");
+            goto done;
+        }
+        const float *pts = pt.view.buf, *nbr = nb.view.buf;
+        const char *mask = mk.view.buf, *nmask = nm.view.buf;
+        float *out = ou.view.buf;
+        const float cap = (float)max_speed, reach = (float)body;
+        Py_ssize_t sn = m - k;
+        for (Py_ssize_t r = 0; r < b; r++) {
+            const float *nr = nbr + r * k * 4;
+            const char *nmr = nmask + r * k;
+            float *vel = out + (r * m + sn) * 2;  /* the neighbours' rows of out */
+            for (Py_ssize_t j = 0; j < k; j++) {
+                float vx = nr[4 * j + 2], vy = nr[4 * j + 3];
+                float speed = sqrtf(vx * vx + vy * vy);
+                float f = cap / np_max(speed, cap);
+                vel[2 * j] = nmr[j] ? vx * f : 0.0f;
+                vel[2 * j + 1] = nmr[j] ? vy * f : 0.0f;
+            }
+            for (Py_ssize_t i = 0; i < sn; i++) {
+                float px = pts[(r * m + i) * 2], py = pts[(r * m + i) * 2 + 1];
+                float best = INFINITY;
+                Py_ssize_t at = 0;
+                int nan = 0;
+                for (Py_ssize_t j = 0; j < k; j++) {
+                    float dx, dy, d;
+                    if (!nmr[j])
+                        continue;  /* inf: never the nearest (argmin's first inf is j = 0) */
+                    dx = px - nr[4 * j];
+                    dy = py - nr[4 * j + 1];
+                    d = sqrtf(dx * dx + dy * dy);
+                    if (isnan(d))
+                        nan = 1;
+                    else if (d < best) {
+                        best = d;
+                        at = j;
+                    }
+                }
+                /* numpy's min is NaN where a NaN is: never within reach */
+                int moving = k > 0 && !nan && best <= reach && mask[r * m + i];
+                out[(r * m + i) * 2] = moving ? vel[2 * at] : 0.0f;
+                out[(r * m + i) * 2 + 1] = moving ? vel[2 * at + 1] : 0.0f;
+            }
+        }
+    }
+    ret = Py_None;
+    Py_INCREF(ret);
+done:
+    release(&pt);
+    release(&mk);
+    release(&nb);
+    release(&nm);
+    release(&ou);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
+    {"obstacle_velocities", py_obstacle_velocities, METH_VARARGS,
+     obstacle_velocities_doc},
     {"bin_scan", py_bin_scan, METH_VARARGS, bin_scan_doc},
     {"repulsion", py_repulsion, METH_VARARGS, repulsion_doc},
     {"pursue", py_pursue, METH_VARARGS, pursue_doc},
@@ -881,7 +970,7 @@ static PyMethodDef methods[] = {
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_ckernels",
     "The robot's inner loops in C (the sqp refinement's, kernels.py; the follower's "
-    "pursued point and the APF's repulsion, runtime.py; the scan's policy bins, "
+    "pursued point, the APF's repulsion and obstacle velocities, runtime.py; the scan's policy bins, "
     "observation.py): numpy's values, bit for bit.", -1,
     methods, NULL, NULL, NULL, NULL,
 };
