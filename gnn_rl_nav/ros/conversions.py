@@ -336,6 +336,27 @@ _CDR_LE = b'\x00\x01'  # encapsulation: plain CDR, little endian (what Fast DDS 
 _CDR_BE = b'\x00\x00'
 
 
+def _plain_cdr(data: bytes, what: str) -> tuple[str, memoryview | None]:
+    """
+    Return (struct byte order, the body after the encapsulation) of a plain CDR buffer.
+
+    ``(..., None)``: another encapsulation (for :func:`_deserialized`). A buffer too short for
+    an encapsulation is a ``ValueError``.
+    """
+    if len(data) < 4:
+        raise ValueError(f'{what}: not a CDR buffer')
+    if data[:2] not in (_CDR_LE, _CDR_BE):
+        return '', None
+    return '<' if data[:2] == _CDR_LE else '>', memoryview(data)[4:]
+
+
+def _stamp_and_frame(end: str, body: memoryview) -> tuple[int, int, int]:
+    """Read a leading ``std_msgs/Header``: (sec, nanosec, the offset past its frame_id)."""
+    sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
+    off = 12 + n_frame
+    return sec, nanosec, off + (-off % 4)
+
+
 def _deserialized(data: bytes, msg_type, what: str):
     """
     Read a buffer in an encapsulation the raw readers do not parse with rclpy's deserializer.
@@ -355,19 +376,14 @@ def _deserialized(data: bytes, msg_type, what: str):
 
 def _odometry_from_cdr(data: bytes, what: str) -> tuple:
     """Return (sec, nanosec, child_frame_id, x, y, qx, qy, qz, qw, vx, vy, wz) of an Odometry."""
-    if len(data) < 4:
-        raise ValueError(f'{what}: not a CDR buffer')
-    if data[:2] not in (_CDR_LE, _CDR_BE):
+    end, body = _plain_cdr(data, what)
+    if body is None:
         msg = _deserialized(data, Odometry, what)
         p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
         return (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.child_frame_id, p.x, p.y,
                 q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.angular.z)
-    end = '<' if data[:2] == _CDR_LE else '>'
-    body = memoryview(data)[4:]
     try:
-        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
-        off = 12 + n_frame
-        off += -off % 4
+        sec, nanosec, off = _stamp_and_frame(end, body)
         (n_child,) = struct.unpack_from(end + 'I', body, off)
         child = bytes(body[off + 4:off + 4 + n_child]).rstrip(b'\x00').decode('utf-8')
         off += 4 + n_child
@@ -390,18 +406,13 @@ def scan_from_cdr(data: bytes) -> RawScan:
     ``ValueError`` (the intensities are checked to fit, not read). A buffer in another
     encapsulation than plain CDR (XCDR2) goes through rclpy's deserializer (:func:`_deserialized`).
     """
-    if len(data) < 4:
-        raise ValueError('scan: not a CDR buffer')
-    if data[:2] not in (_CDR_LE, _CDR_BE):
+    end, body = _plain_cdr(data, 'scan')
+    if body is None:
         msg = _deserialized(data, LaserScan, 'scan')
         return RawScan(msg.header.stamp, msg.angle_min, msg.angle_max, msg.angle_increment,
                        msg.range_min, msg.range_max, np.asarray(msg.ranges, dtype=np.float32))
-    end = '<' if data[:2] == _CDR_LE else '>'
-    body = memoryview(data)[4:]
     try:
-        sec, nanosec, n_frame = struct.unpack_from(end + 'iII', body, 0)
-        off = 12 + n_frame
-        off += -off % 4
+        sec, nanosec, off = _stamp_and_frame(end, body)
         a_min, a_max, a_inc, _t_inc, _scan_time, r_min, r_max, n = struct.unpack_from(
             end + '7fI', body, off)
         off += 32
