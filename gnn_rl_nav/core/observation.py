@@ -133,16 +133,9 @@ def adapt_scan(
         raise ValueError(f"kernel must be 'auto' or 'numpy', got {kernel!r}")
     fast = _ckernels is not None and kernel == 'auto'
     plain = tuple(mount) == NO_MOUNT
-    if fast and plain:
-        out32 = np.empty(spec.beams, dtype=np.float32)
-        negatives = _ckernels.bin_scan(
-            np.ascontiguousarray(r), _policy_bins(r.size, float(angle_min), float(angle_increment),
-                                                  spec.beams),
-            out32, float(range_min), float(range_max), float(spec.range_min),
-            float(spec.range_max), True)
-        if negatives:
-            raise ValueError(f'scan has {negatives} negative ranges')
-        return out32
+    if fast and plain:  # the C kernels judge the raw readings too
+        return _bin_c(r, _policy_bins(r.size, float(angle_min), float(angle_increment),
+                                      spec.beams), spec, (range_min, range_max))
     with np.errstate(invalid='ignore'):
         if np.any(r < 0):
             raise ValueError(f'scan has {int(np.sum(r < 0))} negative ranges')
@@ -160,11 +153,7 @@ def adapt_scan(
         reading, idx = _from_mount(r, valid, float(angle_min), float(angle_increment),
                                    check_mount(mount), spec)
     if fast:  # (the readings judged above: the C kernels bin them)
-        out32 = np.empty(spec.beams, dtype=np.float32)
-        _ckernels.bin_scan(np.ascontiguousarray(reading, dtype=np.float64),
-                           np.ascontiguousarray(idx, dtype=np.int64), out32, 0.0, 0.0, 0.0,
-                           0.0, False)
-        return out32
+        return _bin_c(reading, idx, spec)
     out = np.full(spec.beams, np.inf)
     np.minimum.at(out, idx, reading)
     covered = np.isfinite(out)
@@ -176,6 +165,27 @@ def adapt_scan(
         gap = np.minimum(gap, spec.beams - gap)
         out = out[have[np.argmin(gap, axis=1)]]
     return out.astype(np.float32)
+
+
+def _bin_c(values: np.ndarray, idx: np.ndarray, spec: ObservationSpec,
+           limits: tuple[float, float] | None = None) -> np.ndarray:
+    """
+    :func:`adapt_scan`'s binning in one C call (``bin_scan``): (spec.beams,) float32 [m].
+
+    ``values`` are the readings of the bins ``idx``; with the sensor's ``limits`` (range_min,
+    range_max) [m] they are its raw ranges, judged as :func:`adapt_scan` judges them.
+
+    :raises ValueError: negative raw ranges.
+    """
+    out = np.empty(spec.beams, dtype=np.float32)
+    lo, hi = (0.0, 0.0) if limits is None else limits
+    negatives = _ckernels.bin_scan(
+        np.ascontiguousarray(values, dtype=np.float64), np.ascontiguousarray(idx, dtype=np.int64),
+        out, float(lo), float(hi), float(spec.range_min), float(spec.range_max),
+        limits is not None)
+    if negatives:
+        raise ValueError(f'scan has {negatives} negative ranges')
+    return out
 
 
 def check_mount(mount, max_offset: float = MAX_MOUNT_OFFSET) -> tuple[float, float, float]:
